@@ -1,0 +1,116 @@
+"""Simulated plant: the θ-affine family with input noise and an unmodeled input delay."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .family import AffinePlantFamily
+from .filters import DirectFormFilter
+
+NOISE_BLOCK = 1024  # noise is drawn in blocks, so any run length gives the same prefix
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Clipped white input noise d and unmodeled input delay τ, per run (SPEC §1.7).
+
+    Attributes
+    ----------
+    variance : ndarray (B,)
+        Variance of d before clipping (N²); 0 for no noise.
+    clip_sigma : ndarray (B,)
+        d is clipped to ±clip_sigma·σ.
+    delay : ndarray of int (B,)
+        Input delay τ in samples: v(t) = u(t - τ) + d(t).
+    """
+
+    variance: np.ndarray
+    clip_sigma: np.ndarray
+    delay: np.ndarray
+
+
+class RunRandomness:
+    """Per-run random numbers: the initial physical state, then input noise.
+
+    Each run draws from its own generator seeded by ``seed`` (an int or a
+    ``numpy.random.SeedSequence``), so a run is the same whether it is
+    simulated alone, in a batch or by the plant node.
+    """
+
+    def __init__(self, seeds, state_range: float):
+        self._rngs = [np.random.default_rng(s) for s in seeds]
+        self.initial_state = np.array([r.uniform(-state_range, state_range, 4) for r in self._rngs])
+        self._normal = np.empty((len(self._rngs), 0))
+        self._used = 0
+
+    def standard_normal(self) -> np.ndarray:
+        """Next standard normal sample of every run, shape (B,)."""
+        if self._used == self._normal.shape[1]:
+            self._normal = np.array([r.standard_normal(NOISE_BLOCK) for r in self._rngs])
+            self._used = 0
+        self._used += 1
+        return self._normal[:, self._used - 1]
+
+
+class SimulatedPlant:
+    """A batch of plants ``y = N0(θ*)/D0(θ*) · v``, ``v(t) = u(t - τ) + d(t)``.
+
+    Strictly proper: y(t) depends on v up to t - 1. Call :meth:`measure` then
+    :meth:`actuate` once per step.
+
+    Parameters
+    ----------
+    family : AffinePlantFamily
+    theta : array_like, shape (B,)
+        True parameter θ* of each run.
+    past_outputs : array_like, shape (B, n)
+        y(-1..-n), newest first; past inputs are zero.
+    disturbance : Disturbance
+    randomness : RunRandomness or None
+        Source of the noise samples (required when the variance is positive).
+    """
+
+    def __init__(self, family: AffinePlantFamily, theta, past_outputs, disturbance: Disturbance,
+                 randomness: RunRandomness | None = None):
+        theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        den = family.denominator(theta)
+        # y(t) = (z·N0 / D0)(q) v(t - 1): shift the strictly proper numerator by one sample
+        num = np.concatenate([family.numerator(theta)[..., 1:], np.zeros(theta.shape + (1,))], axis=-1)
+        self._filter = DirectFormFilter(num, den, theta.shape)
+        self._filter.reset(past_inputs=None, past_outputs=past_outputs)
+        self._disturbance = disturbance
+        self._randomness = randomness
+        self._noisy = bool(np.any(np.asarray(disturbance.variance) > 0))
+        if self._noisy and randomness is None:
+            raise ValueError("a noisy plant needs a RunRandomness source")
+        self._delay = np.broadcast_to(np.asarray(disturbance.delay, dtype=int), theta.shape)
+        self._pending_u = np.zeros(theta.shape + (int(self._delay.max(initial=0)),))
+        self._v_prev = np.zeros(theta.shape)
+        self.past_outputs = np.asarray(past_outputs, dtype=float).copy()
+        self.last_noise = np.zeros(theta.shape)
+
+    def measure(self) -> np.ndarray:
+        """y(t), shape (B,)."""
+        return self._filter.step(self._v_prev)
+
+    def actuate(self, u) -> None:
+        """Apply u(t): v(t) = u(t - τ) + d(t) enters the plant."""
+        u = np.asarray(u, dtype=float)
+        if self._pending_u.shape[-1]:
+            buffer = np.concatenate([u[..., None], self._pending_u], axis=-1)
+            delayed = np.take_along_axis(buffer, self._delay[..., None], axis=-1)[..., 0]
+            self._pending_u = buffer[..., :-1]
+        else:
+            delayed = u
+        noise = self._noise()
+        self.last_noise = noise
+        self._v_prev = delayed + noise
+
+    def _noise(self) -> np.ndarray:
+        if not self._noisy:
+            return np.zeros_like(self._v_prev)
+        d = self._disturbance
+        sigma = np.sqrt(d.variance)
+        bound = d.clip_sigma * sigma
+        return np.clip(sigma * self._randomness.standard_normal(), -bound, bound)

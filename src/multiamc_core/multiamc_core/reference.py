@@ -1,0 +1,11 @@
+"""The reference y_m: a square wave starting high (SPEC §1.7)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def square_wave(steps: int, sample_time: float, low: float, high: float, period: float) -> np.ndarray:
+    """y_m(k) for k = 0..steps-1: ``high`` for the first half-period, then ``low``, repeating."""
+    half = int(round(period / 2 / sample_time))
+    k = np.arange(steps)
+    return np.where((k // half) % 2 == 0, high, low).astype(float)

@@ -1,0 +1,82 @@
+"""The three schemes behind one interface: y(k), y_m(k), u(k-1) → u(k) and diagnostics.
+
+A scheme is a :class:`~multiamc_core.supervisor.Supervisor` followed by a
+controller; the supervisor node and the controller node run the same two
+objects one sample at a time, the Monte Carlo a batch at a time.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+from .design import closed_loop
+from .estimators import GradientEstimators
+from .mixer import Mixer
+from .multicontroller import MixingMulticontroller, PolePlacementController
+from .supervisor import Supervisor, SupervisorOutput
+from .switching import HysteresisSwitch, PerformanceSignals
+
+
+def robust_flags(config: Config, cases) -> np.ndarray:
+    """Per run: True where the case uses the switching signal (15)."""
+    return np.array([config.cases[c].signal == "max_average" for c in cases])
+
+
+def build_supervisor(config: Config, scheme: str, cases) -> Supervisor:
+    """The supervisor of ``scheme`` for a batch whose runs have the given cases."""
+    batch = len(cases)
+    family = config.family
+    omega = config.plant.omega
+    if scheme == "multi-amc":
+        estimators = GradientEstimators(family, config.estimator, config.lower, config.upper,
+                                        config.initial_estimates, batch)
+        switch = HysteresisSwitch(config.initial_index, config.hysteresis, batch)
+    elif scheme in ("amc", "appc"):
+        estimators = GradientEstimators(family, config.estimator, [omega[0]], [omega[1]],
+                                        [config.amc_initial_estimate], batch)
+        switch = None
+    else:
+        raise ValueError(f"unknown scheme {scheme!r}")
+    signals = PerformanceSignals(robust_flags(config, cases), estimators.theta.shape)
+    mixer = None if scheme == "appc" else Mixer(config.lower, config.upper)
+    return Supervisor(estimators, signals, switch, mixer)
+
+
+def appc_target(config: Config) -> np.ndarray:
+    """χ = D0(θ_t)R_t + N0(θ_t)S_t: the target candidate's nominal closed loop."""
+    i = config.appc_target_candidate
+    bank = config.bank
+    return closed_loop(config.family, np.array(config.appc_target_theta), bank.denominators[i], bank.numerators[i])
+
+
+def build_controller(config: Config, scheme: str, batch: int):
+    """The controller of ``scheme``: the mixing bank, or APPC."""
+    if scheme == "appc":
+        return PolePlacementController(config.family, appc_target(config), batch)
+    if scheme in ("multi-amc", "amc"):
+        return MixingMulticontroller(config.bank, batch)
+    raise ValueError(f"unknown scheme {scheme!r}")
+
+
+def command_of(controller, output: SupervisorOutput) -> np.ndarray:
+    """The part of the supervisor's output that ``controller`` consumes (β or θσ)."""
+    return output.beta if controller.command == "beta" else output.theta_sigma
+
+
+class Scheme:
+    """Supervisor + controller in one process (the in-process simulation)."""
+
+    def __init__(self, config: Config, scheme: str, cases):
+        self.name = scheme
+        self.supervisor = build_supervisor(config, scheme, cases)
+        self.controller = build_controller(config, scheme, len(cases))
+
+    def reset(self, past_outputs) -> None:
+        self.supervisor.reset(past_outputs)
+        self.controller.reset()
+
+    def step(self, y, y_ref, u_prev) -> tuple[np.ndarray, SupervisorOutput]:
+        """u(k) and the supervisor's output from y(k), y_m(k), u(k-1)."""
+        out = self.supervisor.step(y, u_prev)
+        u = self.controller.step(np.asarray(y) - y_ref, command_of(self.controller, out))
+        return u, out

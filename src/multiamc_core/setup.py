@@ -1,0 +1,19 @@
+from setuptools import find_packages, setup
+
+package_name = "multiamc_core"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
+    zip_safe=True,
+    maintainer="multiamc developers",
+    maintainer_email="dev@multiamc.invalid",
+    description="Middleware-free mathematics of Multi-AMC, AMC and APPC.",
+    license="Apache-2.0",
+)

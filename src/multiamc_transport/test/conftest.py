@@ -53,7 +53,7 @@ class Peers:
         for proc in self.procs:
             if proc.poll() is None:
                 proc.kill()
-                proc.communicate(timeout=5)
+                proc.wait(timeout=5)
 
 
 @pytest.fixture

@@ -77,16 +77,21 @@ def relay(ns, n):
         wait_done(node)
 
 
-def crowd(ns, index, n_peers):
-    """Every peer publishes its index; succeed when all indices were heard."""
+def crowd(ns, index, n_peers, n_readers):
+    """Every peer publishes its index; succeed when all indices were heard.
+
+    A writer may publish only once *it* has matched every reader
+    (``n_readers``: the peers' and the observer's); a reader seeing all
+    writers is not enough, the writers may not have seen it yet.
+    """
     with create_node(f"peer{index}", ns) as node:
         heard = set()
         pub = node.create_publisher(FLOAT64, "hello", DEPTH)
         sub = node.create_subscription(FLOAT64, "hello", lambda x: heard.add(int(x)), DEPTH)
-        # each writer matches every peer's reader, its own included
+        # each writer matches every reader, its own included
         wait_until(
             node,
-            lambda: pub.matched_count() >= n_peers and sub.matched_count() >= n_peers,
+            lambda: pub.matched_count() >= n_readers and sub.matched_count() >= n_peers,
             15.0,
             "all peers",
         )

@@ -34,7 +34,13 @@ def spin_until(node, predicate, timeout_s, what):
 def release(node, peers, procs, n_done):
     """Tell the peers they may exit, and check they all succeeded."""
     done = node.create_publisher(FLOAT64, "done")
-    spin_until(node, lambda: done.matched_count() >= n_done, 15.0, "peers ready to finish")
+    deadline = time.monotonic() + 15.0
+    while done.matched_count() < n_done and time.monotonic() < deadline:
+        node.spin_once(0.05)
+    if done.matched_count() < n_done:
+        peers.kill_all()
+        report = "\n".join(f"{p.args[2:]} rc={p.returncode}: {p.stdout.read()} {p.stderr.read()}" for p in procs)
+        pytest.fail(f"only {done.matched_count()}/{n_done} peers ready to finish:\n{report}")
     done.publish(1.0)
     results = [peers.finish(p) for p in procs]
     for rc, out, err in results:
@@ -85,11 +91,13 @@ def test_five_participants_find_each_other(peers, domain_id):
     with create_node("observer", ns) as node:
         heard = []
         node.create_subscription(FLOAT64, "hello", heard.append, DEPTH)
-        procs = [peers.start(domain_id, "crowd", ns, i, n_peers) for i in range(n_peers)]
+        procs = [peers.start(domain_id, "crowd", ns, i, n_peers, n_peers + 1) for i in range(n_peers)]
         results = release(node, peers, procs, n_peers)
+        spin_until(node, lambda: len(heard) >= n_peers, 5.0, "the observer to hear every peer")
     for rc, out, err in results:
         report = json.loads(out.strip().splitlines()[-1])
         assert report["heard"] == list(range(n_peers)), report
+    assert sorted(int(x) for x in heard) == list(range(n_peers))
 
 
 def test_domain_isolation(peers, domain_id, monkeypatch):

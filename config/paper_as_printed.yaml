@@ -31,6 +31,7 @@
         c5: [1.0, -2.411, 1.958, -0.533]
         c6: [1.0, -2.323, 1.830, -0.485]
         c7: [1.0, -1.865, 1.187, -0.252]
+      accept_failed_checks: true  # run it although scripts/verify_bank.py fails it
       printed_intervals:        # Θ_i of Table 1 (open/closed ends not kept)
         lower: [0.04, 0.07, 0.16, 0.23, 0.37, 0.65, 1.07]
         upper: [0.12, 0.23, 0.42, 0.603, 0.95, 2.05, 3.5]

@@ -56,6 +56,7 @@ class Config:
     upper: np.ndarray
     bank: ControllerBank
     bank_design: str
+    accept_failed_checks: bool
     printed_intervals: np.ndarray | None
     estimator: EstimatorSettings
     hysteresis: float
@@ -264,6 +265,9 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
         bank = design_bank(family, nominal, pole)
     else:
         bank = _read_coefficient_bank(r, g, n)
+    accept_failed = r.get(g, "bank.accept_failed_checks", False)
+    if not isinstance(accept_failed, bool):
+        r.fail("bank.accept_failed_checks", f"must be true or false, got {accept_failed!r}")
     printed = None
     if r.get(g, "bank.printed_intervals", None) is not None:
         lo = r.vector(g, "bank.printed_intervals.lower", length=n)
@@ -323,7 +327,7 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
 
     return Config(
         source=source, sample_time=ts, plant=plant, lower=lower, upper=upper, bank=bank, bank_design=design,
-        printed_intervals=printed,
+        accept_failed_checks=accept_failed, printed_intervals=printed,
         estimator=EstimatorSettings(gain=gain, delta0=delta0, nd_weight=nd_weight, filter_poly=lam),
         hysteresis=hysteresis, initial_index=initial_index - 1, initial_estimates=initial,
         amc_initial_estimate=amc_initial, appc_target_candidate=target_candidate - 1, appc_target_theta=target_theta,

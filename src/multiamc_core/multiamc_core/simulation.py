@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -10,6 +11,8 @@ from .metrics import DIVERGENCE_LIMIT, convergence_time, rms_error, switch_count
 from .plant import Disturbance, RunRandomness, SimulatedPlant
 from .reference import square_wave
 from .schemes import Scheme
+
+PROGRESS_EVERY = 50  # steps between calls of the progress hook
 
 
 @dataclass
@@ -65,7 +68,8 @@ def reference_signal(config: Config, steps: int) -> np.ndarray:
                        config.reference_period)
 
 
-def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | None = None) -> Trajectories:
+def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | None = None,
+             on_step: Callable[[int], None] | None = None) -> Trajectories:
     """Run a batch of closed loops.
 
     Parameters
@@ -80,6 +84,8 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
         Per-run seed (int or numpy SeedSequence).
     steps : int, optional
         Defaults to the configuration's duration.
+    on_step : callable, optional
+        Progress hook, called with the number of steps done since its last call.
 
     A run whose |y| exceeds 1e6 or becomes non-finite is marked diverged; from
     then on its controller sees y = 0, so it cannot disturb the other runs.
@@ -109,5 +115,9 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
             if mixing:
                 out_sigma[:, k] = out.sigma
                 out_beta[:, k] = out.beta
+            if on_step is not None and (k + 1) % PROGRESS_EVERY == 0:
+                on_step(PROGRESS_EVERY)
+    if on_step is not None and steps % PROGRESS_EVERY:
+        on_step(steps % PROGRESS_EVERY)
     return Trajectories(scheme, config.sample_time, out_y, np.broadcast_to(y_ref, (b, steps)), out_u,
                         out_th, out_sigma, out_beta, diverged)

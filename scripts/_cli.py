@@ -1,0 +1,47 @@
+"""Shared command-line plumbing of the scripts (not a script itself)."""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+# The per-step matrices are tiny: BLAS threads only add overhead. Must precede numpy.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG = ROOT / "config" / "two_cart.yaml"
+
+
+def fail(message: str, code: int = 2):
+    """Print an error to stderr and exit."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(code)
+
+
+def load_config_or_exit(path, overrides=None):
+    """Load a configuration; a ConfigError ends the program with its message."""
+    from multiamc_core.config import ConfigError, load_config
+    try:
+        return load_config(path, overrides)
+    except ConfigError as exc:
+        fail(str(exc))
+
+
+def require_verified_bank(config, accept: bool, delay: int = 0):
+    """Refuse a bank that fails SPEC §1.6 unless the file or the flag accepts it."""
+    from multiamc_core.verification import verify_bank
+    report = verify_bank(config, delay=delay)
+    if report.ok:
+        return report
+    failing = [f"C{c.index + 1}" for c in report.candidates if not c.ok]
+    reasons = ", ".join(filter(None, [
+        f"candidates {' '.join(failing)} fail their checks" if failing else "",
+        "the subsets do not cover Ω" if not report.covers else "",
+        f"C2 fails (max|root| {report.c2_worst_root:.4f} at θ = {report.c2_worst_theta:.4g})" if not report.c2_holds else "",
+    ]))
+    if accept or config.accept_failed_checks:
+        print(f"warning: {config.source}: the bank fails verification ({reasons}); running it anyway",
+              file=sys.stderr)
+        return report
+    fail(f"{config.source}: the bank fails verification ({reasons}); see scripts/verify_bank.py, "
+         "or pass --accept-failed-checks to run it anyway")

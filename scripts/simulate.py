@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""One in-process closed-loop run of Multi-AMC, AMC or APPC; prints its metrics.
+
+The same core objects run inside the graph's nodes, so for the same
+configuration and seed this run is what the graph must reproduce.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+
+import _cli
+
+
+def scenario_parser(description: str) -> argparse.ArgumentParser:
+    """Flags shared by simulate.py and run_graph.py (a scenario on top of a config file)."""
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default=str(_cli.DEFAULT_CONFIG), help="scenario YAML (default: %(default)s)")
+    parser.add_argument("--scheme", choices=("multi-amc", "amc", "appc"), help="control scheme (default: the file's)")
+    parser.add_argument("--theta", type=float, help="true spring stiffness θ* in N/m (default: the file's)")
+    parser.add_argument("--case", choices=("ideal", "noisy"), help="ideal, or input noise + 1-sample delay")
+    parser.add_argument("--seed", type=int, help="seed of the initial state and the noise (default: the file's)")
+    parser.add_argument("--duration", type=float, help="run length in seconds (default: the file's)")
+    parser.add_argument("--accept-failed-checks", action="store_true",
+                        help="run even if the bank fails scripts/verify_bank.py")
+    return parser
+
+
+def scenario_overrides(args) -> dict:
+    """Configuration overrides from the scenario flags that were given."""
+    names = {"scheme": "scenario.scheme", "theta": "scenario.theta", "case": "scenario.case",
+             "seed": "scenario.seed", "duration": "scenario.duration"}
+    return {field: getattr(args, flag) for flag, field in names.items() if getattr(args, flag) is not None}
+
+
+def format_metrics(config, metrics: dict) -> str:
+    """One-screen summary of a run's metrics."""
+    def show(value, unit=""):
+        return "n/a" if value is None or value != value else f"{value:.4g}{unit}"
+    lines = [
+        f"scheme {config.scheme}, θ* = {config.theta:g} N/m, case {config.case}, seed {config.seed}, "
+        f"{config.steps} steps of {config.sample_time:g} s",
+        f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'])} m",
+        f"  convergence to final controller    : {show(metrics['convergence_s'], ' s')}",
+        f"  switches of σ                      : {show(metrics['switches'])}",
+        f"  final σ, θσ                        : {show(metrics.get('final_sigma'))}, {show(metrics.get('final_theta_sigma'))}",
+        f"  diverged                           : {'YES' if metrics['diverged'] else 'no'}",
+    ]
+    return "\n".join(lines)
+
+
+def run_metrics(trajectories) -> dict:
+    """Metrics of run 0 of a Trajectories as plain Python values."""
+    m = {k: v[0].item() for k, v in trajectories.metrics().items()}
+    m["final_theta_sigma"] = float(trajectories.theta_sigma[0, -1])
+    m["final_sigma"] = None if trajectories.sigma is None else int(trajectories.sigma[0, -1]) + 1
+    return m
+
+
+def write_csv(path: str, trajectories) -> None:
+    """Columns t, y, y_ref, u, theta_sigma, sigma (1-based), beta_1..beta_N; sigma/beta empty for APPC."""
+    tr = trajectories
+    n = 0 if tr.beta is None else tr.beta.shape[-1]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "y", "y_ref", "u", "theta_sigma", "sigma"] + [f"beta_{i + 1}" for i in range(n)])
+        for k, t in enumerate(tr.time):
+            sigma = "" if tr.sigma is None else tr.sigma[0, k] + 1
+            beta = [] if tr.beta is None else [repr(float(b)) for b in tr.beta[0, k]]
+            w.writerow([f"{t:.10g}", repr(float(tr.y[0, k])), repr(float(tr.y_ref[0, k])), repr(float(tr.u[0, k])),
+                        repr(float(tr.theta_sigma[0, k])), sigma] + beta)
+
+
+def main(argv=None) -> int:
+    parser = scenario_parser(__doc__)
+    parser.add_argument("--csv", metavar="PATH", help="write the trajectories to a CSV file")
+    args = parser.parse_args(argv)
+    config = _cli.load_config_or_exit(args.config, scenario_overrides(args))
+    _cli.require_verified_bank(config, args.accept_failed_checks)
+    from multiamc_core.simulation import simulate
+    tr = simulate(config, config.scheme, [config.theta], [config.case], [config.seed])
+    if args.csv:
+        write_csv(args.csv, tr)
+        print(f"trajectories written to {args.csv}", file=sys.stderr)
+    print(format_metrics(config, run_metrics(tr)))
+    return 1 if tr.diverged[0] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

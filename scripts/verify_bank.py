@@ -1,0 +1,77 @@
+#!/usr/bin/env python3
+"""Check a configuration's controller bank (SPEC §1.6).
+
+Prints each candidate's stability interval Θ_i (beside the printed one when
+the file has it), whether Ω_i ⊂ Θ_i, the cover of Ω, assumption C2 (the
+blended loop is Schur on Ω) with its worst root, and Schur-ness of each R_i.
+Exit status 0 when every check holds, 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+
+import _cli
+
+
+def _interval_text(intervals) -> str:
+    if not intervals:
+        return "none (stabilises no θ)"
+    return " ∪ ".join(f"[{a:.3f}, {b:.3f}]" for a, b in intervals)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("config", nargs="?", default=str(_cli.DEFAULT_CONFIG), help="scenario YAML (default: %(default)s)")
+    parser.add_argument("--delay", type=int, default=0, metavar="N",
+                        help="input delay of N samples in the loop (robustness check; default 0)")
+    parser.add_argument("--grid-max", type=float, default=5.0, help="upper end of the θ grid for Θ_i (default 5)")
+    args = parser.parse_args(argv)
+    if args.delay < 0:
+        _cli.fail("--delay must be >= 0")
+    config = _cli.load_config_or_exit(args.config)
+    from multiamc_core.verification import GRID_STEP, verify_bank
+    report = verify_bank(config, delay=args.delay, grid_max=args.grid_max)
+    omega = config.plant.omega
+    print(f"Bank check: {config.source} ({config.bank_design}, {config.bank.size} candidates, "
+          f"input delay {args.delay} samples, θ grid step {GRID_STEP})")
+    print(f"{'':4} {'Θ_i (stable θ)':<28} {'printed Θ_i':<16} {'Ω_i':<16} {'Ω_i⊂Θ_i':<8} max|root R_i|")
+    for c in report.candidates:
+        printed = "-" if config.printed_intervals is None else "[{:g}, {:g}]".format(*config.printed_intervals[c.index])
+        subset = "[{:g}, {:g}]".format(*c.subset)
+        text = _interval_text(c.intervals).replace(f"{report.grid_max:.3f}]", f">{report.grid_max:g}]")
+        print(f"C{c.index + 1:<3} {text:<28} {printed:<16} {subset:<16} {'yes' if c.subset_inside else 'NO':<8} "
+              f"{c.r_max_root:.3f} {'(Schur)' if c.r_schur else '(NOT Schur)'}")
+    print(f"Cover of Ω = [{omega[0]:g}, {omega[1]:g}] by the Ω_i: {'yes' if report.covers else 'NO'}")
+    where = f"at θ = {report.c2_worst_theta:.4g}"
+    if report.c2_holds:
+        print(f"Assumption C2 (blended loop Schur for every θ in Ω): holds; worst max|root| = {report.c2_worst_root:.4f} {where}")
+    else:
+        bad = report.c2_failures
+        print(f"Assumption C2 (blended loop Schur for every θ in Ω): FAILS on {bad.size} grid points in "
+              f"[{bad.min():.4g}, {bad.max():.4g}]; worst max|root| = {report.c2_worst_root:.4f} {where}")
+    failures = []
+    for c in report.candidates:
+        why = []
+        if not c.intervals:
+            why.append("stabilises no θ")
+        if not c.subset_inside:
+            why.append(f"Ω_{c.index + 1} ⊄ Θ_{c.index + 1}")
+        if not c.r_schur:
+            why.append(f"R_{c.index + 1} not Schur")
+        if why:
+            failures.append(f"C{c.index + 1}: " + ", ".join(why))
+    if not report.covers:
+        failures.append("the subsets do not cover Ω")
+    if not report.c2_holds:
+        failures.append(f"assumption C2 fails (worst θ = {report.c2_worst_theta:.4g})")
+    if failures:
+        print("FAIL")
+        for f in failures:
+            print(f"  {f}")
+        return 1
+    print("PASS")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -3,7 +3,9 @@
 One DomainParticipant per node; topics ``rt/<fully qualified name>`` with the
 ``rmw_cyclonedds`` type names; QoS reliable, volatile, keep-last(depth), no
 DataRepresentation policy (XCDR1 bytes, as ROS 2). :meth:`DdsNode.spin_once`
-blocks in a WaitSet over one ReadCondition per subscription.
+blocks in a WaitSet over one ReadCondition per subscription. Each node also
+publishes itself on ``ros_discovery_info`` (as rmw_cyclonedds does), so that
+``ros2 node list`` can see it.
 """
 
 import collections
@@ -25,12 +27,14 @@ from .dds_config import dds_config, domain_id_from_env
 from .kinds import CLOCK, FLOAT64, FLOAT64_ARRAY, Kind, as_float, as_float_list, as_tuple, join_ns, split_ns
 from .names import dds_topic_name, normalize_namespace, resolve_topic, validate_node_name
 
-__all__ = ["DdsNode", "DdsPublisher", "DdsSubscription", "DDS_TYPES", "qos_for"]
+__all__ = ["DdsNode", "DdsPublisher", "DdsSubscription", "DDS_TYPES", "DISCOVERY_TOPIC", "qos_for", "discovery_qos"]
 
 #: DDS data type of each kind.
 DDS_TYPES = {FLOAT64: m.Float64_, FLOAT64_ARRAY: m.Float64MultiArray_, CLOCK: m.Clock_}
 
 _INFINITE_NS = duration(infinite=True)
+#: ROS 2 graph topic (not ``rt/``-prefixed) from which ``ros2 node list`` learns nodes.
+DISCOVERY_TOPIC = "ros_discovery_info"
 _TAKE_BATCH = 256
 
 
@@ -41,6 +45,20 @@ def qos_for(depth: int) -> Qos:
         Policy.Durability.Volatile,
         Policy.History.KeepLast(depth),
     )
+
+
+def discovery_qos() -> Qos:
+    """QoS of ``ros_discovery_info``: reliable, transient local, keep-last 1."""
+    return Qos(
+        Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1)),
+        Policy.Durability.TransientLocal,
+        Policy.History.KeepLast(1),
+    )
+
+
+def _gid(entity) -> m.Gid_:
+    """ROS 2 gid of a DDS entity: its 16-byte GUID (rmw_cyclonedds' convert_guid_to_gid)."""
+    return m.Gid_(data=list(entity.get_guid().bytes))
 
 
 def _encode(kind: Kind, value):
@@ -174,6 +192,20 @@ class DdsNode(Node):
         self._publishers: List[DdsPublisher] = []
         self._subscriptions: List[DdsSubscription] = []
         self._pending = collections.deque()  # (subscription, value) not yet delivered
+        self._discovery = DataWriter(
+            self._participant, Topic(self._participant, DISCOVERY_TOPIC, m.ParticipantEntitiesInfo_), qos=discovery_qos()
+        )
+        self._announce()
+
+    def _announce(self) -> None:
+        """Publish this node and its endpoints on ``ros_discovery_info`` (for ``ros2 node list``)."""
+        info = m.NodeEntitiesInfo_(
+            node_namespace=self.namespace,
+            node_name=self.name,
+            reader_gid_seq=[_gid(s._reader) for s in self._subscriptions],
+            writer_gid_seq=[_gid(p._writer) for p in self._publishers],
+        )
+        self._discovery.write(m.ParticipantEntitiesInfo_(gid=_gid(self._participant), node_entities_info_seq=[info]))
 
     def resolve(self, topic: str) -> str:
         """Fully qualified ROS 2 name of ``topic`` in this node's namespace."""
@@ -196,6 +228,7 @@ class DdsNode(Node):
         self._check_open()
         pub = DdsPublisher(self, check_kind(kind), self.resolve(topic), check_depth(depth))
         self._publishers.append(pub)
+        self._announce()
         return pub
 
     def create_subscription(
@@ -208,6 +241,7 @@ class DdsNode(Node):
         sub = DdsSubscription(self, check_kind(kind), self.resolve(topic), callback, check_depth(depth))
         self._subscriptions.append(sub)
         self._waitset.attach(sub._condition)
+        self._announce()
         return sub
 
     def spin_once(self, timeout_s: Optional[float] = 0.0) -> int:
@@ -255,12 +289,17 @@ class DdsNode(Node):
             return
         self._closed = True
         self._pending.clear()
+        try:  # tell the ROS graph the node is gone (as rmw_destroy_node does)
+            self._discovery.write(m.ParticipantEntitiesInfo_(gid=_gid(self._participant)))
+        except DDSException:
+            pass
         for sub in self._subscriptions:
             self._waitset.detach(sub._condition)
         entities = [self._waitset]
         entities += [s._condition for s in self._subscriptions]
         entities += [s._reader for s in self._subscriptions]
         entities += [p._writer for p in self._publishers]
+        entities += [self._discovery, self._discovery.topic]
         entities += list(self._topics.values())
         entities.append(self._participant)
         for entity in entities:

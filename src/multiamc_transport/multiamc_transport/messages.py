@@ -9,7 +9,7 @@ XCDR1 bytes equal those of a ROS 2 node.
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, int32, sequence, uint32
+from cyclonedds.idl.types import array, bounded_str, float64, int32, sequence, uint8, uint32
 
 __all__ = [
     "Float64_",
@@ -18,6 +18,9 @@ __all__ = [
     "Float64MultiArray_",
     "Time_",
     "Clock_",
+    "Gid_",
+    "NodeEntitiesInfo_",
+    "ParticipantEntitiesInfo_",
     "ROS_TYPE_NAMES",
 ]
 
@@ -69,6 +72,31 @@ class Clock_(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
     clock: Time_ = field(default_factory=Time_)
 
 
+@dataclass
+class Gid_(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    """``rmw_dds_common/msg/Gid`` (Jazzy: 16 bytes, the DDS GUID)."""
+
+    data: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+
+@dataclass
+class NodeEntitiesInfo_(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    """``rmw_dds_common/msg/NodeEntitiesInfo``."""
+
+    node_namespace: bounded_str[256] = ""
+    node_name: bounded_str[256] = ""
+    reader_gid_seq: sequence[Gid_] = field(default_factory=list)
+    writer_gid_seq: sequence[Gid_] = field(default_factory=list)
+
+
+@dataclass
+class ParticipantEntitiesInfo_(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    """``rmw_dds_common/msg/ParticipantEntitiesInfo`` (topic ``ros_discovery_info``)."""
+
+    gid: Gid_ = field(default_factory=Gid_)
+    node_entities_info_seq: sequence[NodeEntitiesInfo_] = field(default_factory=list)
+
+
 #: ROS 2 type name of each DDS type.
 ROS_TYPE_NAMES = {
     Float64_: "std_msgs/msg/Float64",
@@ -77,4 +105,7 @@ ROS_TYPE_NAMES = {
     Float64MultiArray_: "std_msgs/msg/Float64MultiArray",
     Time_: "builtin_interfaces/msg/Time",
     Clock_: "rosgraph_msgs/msg/Clock",
+    Gid_: "rmw_dds_common/msg/Gid",
+    NodeEntitiesInfo_: "rmw_dds_common/msg/NodeEntitiesInfo",
+    ParticipantEntitiesInfo_: "rmw_dds_common/msg/ParticipantEntitiesInfo",
 }

@@ -180,6 +180,11 @@ class DdsNode(Node):
         self.namespace = normalize_namespace(namespace)
         self.domain_id = domain_id_from_env() if domain_id is None else int(domain_id)
         self._closed = True
+        self._waitset = self._discovery = None
+        self._topics: Dict[str, Topic] = {}
+        self._publishers: List[DdsPublisher] = []
+        self._subscriptions: List[DdsSubscription] = []
+        self._pending = collections.deque()  # (subscription, value) not yet delivered
         _acquire_domain(self.domain_id)
         try:
             self._participant = DomainParticipant(self.domain_id)
@@ -187,15 +192,14 @@ class DdsNode(Node):
             _release_domain(self.domain_id)
             raise
         self._closed = False
-        self._waitset = WaitSet(self._participant)
-        self._topics: Dict[str, Topic] = {}
-        self._publishers: List[DdsPublisher] = []
-        self._subscriptions: List[DdsSubscription] = []
-        self._pending = collections.deque()  # (subscription, value) not yet delivered
-        self._discovery = DataWriter(
-            self._participant, Topic(self._participant, DISCOVERY_TOPIC, m.ParticipantEntitiesInfo_), qos=discovery_qos()
-        )
-        self._announce()
+        try:
+            self._waitset = WaitSet(self._participant)
+            topic = Topic(self._participant, DISCOVERY_TOPIC, m.ParticipantEntitiesInfo_)
+            self._discovery = DataWriter(self._participant, topic, qos=discovery_qos())
+            self._announce()
+        except BaseException:
+            self.close()
+            raise
 
     def _announce(self) -> None:
         """Publish this node and its endpoints on ``ros_discovery_info`` (for ``ros2 node list``)."""
@@ -258,7 +262,7 @@ class DdsNode(Node):
             Number of samples delivered.
         """
         self._check_open()
-        if not self._pending and self._subscriptions:
+        if not self._pending:  # an empty WaitSet just waits out the timeout, as rclpy does
             if timeout_s is None:
                 timeout_ns = _INFINITE_NS
             else:
@@ -289,17 +293,21 @@ class DdsNode(Node):
             return
         self._closed = True
         self._pending.clear()
-        try:  # tell the ROS graph the node is gone (as rmw_destroy_node does)
-            self._discovery.write(m.ParticipantEntitiesInfo_(gid=_gid(self._participant)))
-        except DDSException:
-            pass
-        for sub in self._subscriptions:
-            self._waitset.detach(sub._condition)
-        entities = [self._waitset]
+        entities = []
+        if self._discovery is not None:
+            try:  # tell the ROS graph the node is gone (as rmw_destroy_node does)
+                self._discovery.write(m.ParticipantEntitiesInfo_(gid=_gid(self._participant)))
+            except DDSException:
+                pass
+        if self._waitset is not None:
+            for sub in self._subscriptions:
+                self._waitset.detach(sub._condition)
+            entities.append(self._waitset)
         entities += [s._condition for s in self._subscriptions]
         entities += [s._reader for s in self._subscriptions]
         entities += [p._writer for p in self._publishers]
-        entities += [self._discovery, self._discovery.topic]
+        if self._discovery is not None:
+            entities += [self._discovery, self._discovery.topic]
         entities += list(self._topics.values())
         entities.append(self._participant)
         for entity in entities:

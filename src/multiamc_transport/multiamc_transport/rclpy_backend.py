@@ -137,6 +137,8 @@ class RclpyNode(Node):
         """Wait up to ``timeout_s`` for one callback, then run all ready ones."""
         start = self._delivered
         before = start
+        if timeout_s is not None:
+            timeout_s = max(0.0, float(timeout_s))  # rclpy would read a negative one as "forever"
         self._executor.spin_once(timeout_sec=timeout_s)
         while self._delivered != before:  # more may be ready: poll until idle
             before = self._delivered

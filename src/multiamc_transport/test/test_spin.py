@@ -68,3 +68,9 @@ def test_callback_error_keeps_the_rest(node):
     assert got == [0.0, 1.0]
     assert node.spin_once(0.0) == 2
     assert got == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_spin_without_subscriptions_still_waits(node):
+    t0 = time.monotonic()
+    assert node.spin_once(0.1) == 0
+    assert time.monotonic() - t0 >= 0.08

@@ -13,7 +13,7 @@ import heapq
 import threading
 from typing import Callable, Dict, List, Optional
 
-from cyclonedds.core import DDSException, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.core import DDSException, GuardCondition, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
@@ -180,7 +180,7 @@ class DdsNode(Node):
         self.namespace = normalize_namespace(namespace)
         self.domain_id = domain_id_from_env() if domain_id is None else int(domain_id)
         self._closed = True
-        self._waitset = self._discovery = None
+        self._waitset = self._idle_guard = self._discovery = None
         self._topics: Dict[str, Topic] = {}
         self._publishers: List[DdsPublisher] = []
         self._subscriptions: List[DdsSubscription] = []
@@ -194,6 +194,10 @@ class DdsNode(Node):
         self._closed = False
         try:
             self._waitset = WaitSet(self._participant)
+            # Cyclone returns at once from an empty WaitSet; a never-set guard
+            # makes spin_once wait out its timeout even without subscriptions.
+            self._idle_guard = GuardCondition(self._participant)
+            self._waitset.attach(self._idle_guard)
             topic = Topic(self._participant, DISCOVERY_TOPIC, m.ParticipantEntitiesInfo_)
             self._discovery = DataWriter(self._participant, topic, qos=discovery_qos())
             self._announce()
@@ -262,7 +266,7 @@ class DdsNode(Node):
             Number of samples delivered.
         """
         self._check_open()
-        if not self._pending:  # an empty WaitSet just waits out the timeout, as rclpy does
+        if not self._pending:
             if timeout_s is None:
                 timeout_ns = _INFINITE_NS
             else:
@@ -302,6 +306,9 @@ class DdsNode(Node):
         if self._waitset is not None:
             for sub in self._subscriptions:
                 self._waitset.detach(sub._condition)
+            if self._idle_guard is not None:
+                self._waitset.detach(self._idle_guard)
+                entities.append(self._idle_guard)
             entities.append(self._waitset)
         entities += [s._condition for s in self._subscriptions]
         entities += [s._reader for s in self._subscriptions]

@@ -31,6 +31,10 @@ class UsageError(ValueError):
     """Bad command-line arguments."""
 
 
+class RunFailure(RuntimeError):
+    """The run cannot go on (e.g. an input stopped arriving)."""
+
+
 class MatchTimeout(RuntimeError):
     """A publisher did not match its expected subscribers in time."""
 
@@ -145,6 +149,9 @@ def run_node(name: str, body: Callable[[NodeArguments, Shutdown], int], argv: li
     except MatchTimeout as exc:
         print(f"[{name}] error: {exc}", file=sys.stderr)
         return 3
+    except RunFailure as exc:
+        print(f"[{name}] error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         return 130
 

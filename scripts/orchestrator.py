@@ -1,0 +1,223 @@
+"""Start the node graph as separate processes, run one experiment, stop it cleanly.
+
+Plays ``ros2 run``'s part (finds ``lib/<pkg>/<exe>`` through the ament
+index of each install prefix), records every topic from its own transport
+node, and turns the recording into the run's metrics.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+INSTALL = ROOT / "ros2_ws" / "install"
+NODES = (("supervisor", "multiamc_supervisor", "supervisor_node"),
+         ("controller", "multiamc_controller", "controller_node"),
+         ("plant", "multiamc_plant", "plant_node"))
+LOOP_TOPICS = ("y", "u", "y_ref", "theta_sigma", "diagnostics")  # plus beta for mixing schemes
+STOP_GRACE_S = 5.0
+
+
+class GraphError(RuntimeError):
+    """The graph could not be started or a node failed."""
+
+
+def workspace_environment(install: Path = INSTALL) -> dict[str, str]:
+    """The environment after ``source install/setup.bash`` (what ``ros2 run`` needs)."""
+    setup = install / "setup.bash"
+    if not setup.exists():
+        raise GraphError(f"{setup} not found: build the workspace first (./scripts/build)")
+    dump = subprocess.run(["bash", "-c", f'source "{setup}" && env -0'], capture_output=True, check=True).stdout
+    return dict(item.split("=", 1) for item in dump.decode().split("\0") if "=" in item)
+
+
+def find_executable(package: str, executable: str, env: dict[str, str]) -> Path:
+    """``ros2 run``'s lookup: the first AMENT_PREFIX_PATH entry whose ament index lists ``package``."""
+    for prefix in filter(None, env.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        if (Path(prefix) / "share/ament_index/resource_index/packages" / package).exists():
+            exe = Path(prefix) / "lib" / package / executable
+            if exe.exists():
+                return exe
+            raise GraphError(f"package {package} has no executable {executable} in {prefix}/lib/{package}")
+    raise GraphError(f"package {package} not found (build the workspace: ./scripts/build, "
+                     f"or source ros2_ws/install/setup.bash)")
+
+
+@dataclass
+class Recording:
+    """Every value received per topic, in arrival order (the k-th value is step k)."""
+
+    values: dict[str, list] = field(default_factory=dict)
+    first_y_at: float | None = None
+
+    def count(self, topic: str) -> int:
+        return len(self.values.get(topic, []))
+
+
+@dataclass
+class GraphResult:
+    """Outcome of one orchestrated run."""
+
+    recording: Recording
+    plant_report: dict
+    startup_s: float
+    wall_s: float
+    exit_codes: dict[str, int]
+
+
+class Graph:
+    """One experiment on the node graph.
+
+    Parameters
+    ----------
+    config : multiamc_core.config.Config
+        The validated scenario (its file is what the nodes read).
+    overrides : dict
+        Scenario fields given on the command line, passed to every node as ``-p``.
+    mode : {'lockstep', 'realtime'}
+    namespace : str
+    out : Path
+        Folder for logs and the plant's report.
+    domain_id : int, optional
+        ROS_DOMAIN_ID for the nodes and the recorder (set in this process's environment).
+    """
+
+    def __init__(self, config, overrides: dict, mode: str, namespace: str, out: Path,
+                 domain_id: int | None = None, on_sample=None):
+        self.config, self.overrides, self.mode = config, overrides, mode
+        self.namespace, self.out = namespace, Path(out)
+        self.env = dict(workspace_environment(), PYTHONUNBUFFERED="1")
+        if domain_id is not None:  # the nodes and this process's recorder
+            self.env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+        self.on_sample = on_sample
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+
+    def _command(self, package: str, executable: str) -> list[str]:
+        args = [str(find_executable(package, executable, self.env)), "--ros-args", "--params-file", self.config.source,
+                "-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}", "-p", "with_recorder:=true"]
+        for name, value in self.overrides.items():
+            args += ["-p", f"{name}:={value}"]
+        if package == "multiamc_plant":
+            args += ["-p", f"report_path:={self.out / 'plant_report.json'}"]
+        return args
+
+    def _recorder(self, recording: Recording):
+        from multiamc_transport import CLOCK, FLOAT64, FLOAT64_ARRAY
+        from multiamc_transport.node import create_node
+        node = create_node("recorder", self.namespace)
+        topics = {"y": FLOAT64, "u": FLOAT64, "y_ref": FLOAT64, "theta_sigma": FLOAT64,
+                  "diagnostics": FLOAT64_ARRAY, "y_history": FLOAT64_ARRAY}
+        if self.config.scheme != "appc":
+            topics["beta"] = FLOAT64_ARRAY
+        if self.mode == "lockstep":
+            topics["/clock"] = CLOCK
+        for topic, kind in topics.items():
+            recording.values[topic] = []
+            node.create_subscription(kind, topic, self._store(recording, topic), 1000)
+        return node
+
+    def _store(self, recording: Recording, topic: str):
+        store = recording.values[topic]
+
+        def callback(value):
+            if topic == "y" and recording.first_y_at is None:
+                recording.first_y_at = time.perf_counter()
+            if self.on_sample is not None:
+                self.on_sample(topic, len(store), value)
+            store.append(value)
+        return callback
+
+    def run(self, timeout_s: float | None = None) -> GraphResult:
+        """Start the nodes, run to the end of the scenario, stop them; raise GraphError on failure."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        recording = Recording()
+        started = time.perf_counter()
+        steps = self.config.steps
+        limit = timeout_s or (60.0 + (steps * self.config.sample_time * 1.5 if self.mode == "realtime" else steps * 0.05))
+        node = self._recorder(recording)
+        try:
+            for name, package, executable in NODES:
+                self.logs[name] = self.out / "logs" / f"{name}.log"
+                self.logs[name].parent.mkdir(exist_ok=True)
+                with open(self.logs[name], "w") as log:
+                    self.procs[name] = subprocess.Popen(self._command(package, executable), stdout=log,
+                                                        stderr=subprocess.STDOUT, env=self.env)
+            self._wait_for_plant(node, started + limit)
+            self._drain(node, recording, steps)
+        finally:
+            codes = self.stop()
+            node.close()
+        wall = time.perf_counter() - started
+        report_path = self.out / "plant_report.json"
+        report = json.loads(report_path.read_text()) if report_path.exists() else {}
+        startup = (recording.first_y_at - started) if recording.first_y_at else float("nan")
+        return GraphResult(recording, report, startup, wall, codes)
+
+    def _wait_for_plant(self, node, deadline: float) -> None:
+        plant = self.procs["plant"]
+        while plant.poll() is None:
+            node.spin_once(0.05)
+            for name, proc in self.procs.items():
+                if name != "plant" and proc.poll() is not None:
+                    raise GraphError(f"node {name} exited with code {proc.returncode} during the run: "
+                                     f"{self.log_tail(name)}")
+            if time.perf_counter() > deadline:
+                raise GraphError("the run did not finish in time")
+        if plant.returncode != 0:
+            raise GraphError(f"node plant exited with code {plant.returncode}: {self.log_tail('plant')}")
+
+    def _drain(self, node, recording: Recording, steps: int) -> None:
+        """Receive what is still in flight until every loop topic has all its steps."""
+        topics = [t for t in recording.values if t not in ("y_history", "/clock")]
+        deadline = time.perf_counter() + STOP_GRACE_S
+        while any(recording.count(t) < steps for t in topics) and time.perf_counter() < deadline:
+            node.spin_once(0.05)
+        short = {t: recording.count(t) for t in topics if recording.count(t) < steps}
+        if short:
+            raise GraphError(f"recording incomplete after the run: {short} of {steps} steps")
+
+    def stop(self) -> dict[str, int]:
+        """SIGINT every node still running, then SIGTERM, then SIGKILL; return the exit codes."""
+        for sig, grace in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            alive = [p for p in self.procs.values() if p.poll() is None]
+            if not alive:
+                break
+            for p in alive:
+                p.send_signal(sig)
+            end = time.monotonic() + grace
+            for p in alive:
+                try:
+                    p.wait(max(0.0, end - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        return {name: p.returncode for name, p in self.procs.items()}
+
+    def log_tail(self, name: str, lines: int = 5) -> str:
+        """The last lines a node printed."""
+        path = self.logs.get(name)
+        text = path.read_text().strip().splitlines() if path and path.exists() else []
+        return " | ".join(text[-lines:]) or "(no output)"
+
+
+def trajectories_from(recording: Recording, config):
+    """The recording as a one-run :class:`multiamc_core.simulation.Trajectories`."""
+    from multiamc_core.simulation import Trajectories
+    k = config.steps
+    values = recording.values
+    y = np.array(values["y"][:k])[None]
+    diag = np.array(values["diagnostics"][:k])
+    mixing = "beta" in values
+    return Trajectories(
+        scheme=config.scheme, sample_time=config.sample_time, y=y, y_ref=np.array(values["y_ref"][:k])[None],
+        u=np.array(values["u"][:k])[None], theta_sigma=np.array(values["theta_sigma"][:k])[None],
+        sigma=diag[:, 1].astype(int)[None] - 1 if mixing else None,
+        beta=np.array(values["beta"][:k])[None] if mixing else None,
+        diverged=np.array([not np.all(np.abs(y) <= 1e6)]))

@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Run one experiment on the ROS 2 node graph: plant, supervisor and controller as processes.
+
+Starts the three nodes from the colcon install space (what `ros2 run` runs),
+waits until every publisher has matched its subscribers, runs the scenario in
+lock-step (deterministic; equals scripts/simulate.py) or real-time mode, stops
+every node (SIGINT, then SIGTERM), prints a summary and writes it to
+OUT/summary.json. Exit status 0 on success, 1 if a node failed.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import _cli
+from simulate import format_metrics, scenario_overrides, scenario_parser
+
+
+def summary_of(config, result, metrics: dict, mode: str, namespace: str) -> dict:
+    """What summary.json holds."""
+    report = result.plant_report
+    return {
+        "scheme": config.scheme, "theta": config.theta, "case": config.case, "seed": config.seed,
+        "steps": config.steps, "mode": mode, "namespace": namespace, "config": config.source,
+        "rms": metrics["rms"], "convergence_s": metrics["convergence_s"], "switches": metrics["switches"],
+        "final_sigma": metrics["final_sigma"], "final_theta_sigma": metrics["final_theta_sigma"],
+        "diverged": metrics["diverged"], "deadline_misses": report.get("deadline_misses"),
+        "latency_ms": report.get("latency_ms"), "startup_s": result.startup_s, "wall_s": result.wall_s,
+        "steps_per_s": report.get("steps_per_s"), "exit_codes": result.exit_codes,
+    }
+
+
+def main(argv=None) -> int:
+    parser = scenario_parser(__doc__)
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")
+    parser.add_argument("--namespace", default="/multiamc", help="ROS 2 namespace of the graph (default: %(default)s)")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
+    parser.add_argument("--out", type=Path, help="output folder (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>)")
+    args = parser.parse_args(argv)
+    overrides = scenario_overrides(args)
+    config = _cli.load_config_or_exit(args.config, overrides)
+    _cli.require_verified_bank(config, args.accept_failed_checks)
+    out = args.out or _cli.ROOT / "runs" / f"{config.scheme}_{config.case}_theta{config.theta:g}_seed{config.seed}"
+    if args.accept_failed_checks:
+        overrides = dict(overrides)
+    from orchestrator import Graph, GraphError, trajectories_from
+    from simulate import run_metrics
+    graph = Graph(config, overrides, args.mode, args.namespace, out, args.domain_id)
+    print(f"graph: {config.scheme}, θ* = {config.theta:g}, {config.case}, seed {config.seed}, "
+          f"{config.steps} steps, {args.mode}, namespace {args.namespace}", file=sys.stderr)
+    try:
+        result = graph.run()
+    except GraphError as exc:
+        _cli.fail(f"{exc} (logs in {out / 'logs'})", code=1)
+    except KeyboardInterrupt:
+        graph.stop()
+        _cli.fail("interrupted; every node was stopped", code=130)
+    metrics = run_metrics(trajectories_from(result.recording, config))
+    summary = summary_of(config, result, metrics, args.mode, args.namespace)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    print(format_metrics(config, metrics))
+    lat = summary["latency_ms"] or {}
+    print(f"  deadline misses                    : {summary['deadline_misses']}")
+    if lat.get("p50") is not None:
+        print(f"  y(k)→u(k) latency p50 / p99 / max  : {lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms")
+    print(f"  start-up to first step, wall time  : {result.startup_s:.2f} s, {result.wall_s:.2f} s")
+    print(f"results in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,85 @@
+"""The supervisor node: estimators, switching logic and mixer of the scheme.
+
+Subscribes to ``y_history`` (once), ``y`` and ``u``; at step k it pairs y(k)
+with u(k-1) (u(-1) = 0), runs :class:`~multiamc_core.supervisor.Supervisor`
+and publishes ``theta_sigma``, ``beta`` (mixing schemes) and ``diagnostics``
+= [k, σ (1-based), J_1..J_M, θ_1..θ_M]. Messages of one topic arrive in order
+(reliable QoS), so the k-th message of a topic is step k.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from multiamc_core.config import load_config
+from multiamc_core.schemes import build_supervisor
+from multiamc_transport import FLOAT64, FLOAT64_ARRAY, create_node
+from multiamc_transport.runtime import graph_subscribers, run_node, wait_for_subscribers
+
+
+class SupervisorNode:
+    """Adapter between a one-run :class:`~multiamc_core.supervisor.Supervisor` and the topics."""
+
+    def __init__(self, config, node, runtime: dict):
+        self.config = config
+        self.node = node
+        self.runtime = runtime
+        self.supervisor = build_supervisor(config, config.scheme, [config.case])
+        depth = runtime["depth"]
+        self.pub_theta = node.create_publisher(FLOAT64, "theta_sigma", depth)
+        self.pub_beta = node.create_publisher(FLOAT64_ARRAY, "beta", depth) if self.supervisor.mixer else None
+        self.pub_diag = node.create_publisher(FLOAT64_ARRAY, "diagnostics", depth)
+        self.history = None
+        self.outputs: deque = deque()
+        self.inputs: deque = deque()
+        self.step = 0
+        node.create_subscription(FLOAT64_ARRAY, "y_history", self._on_history, depth)
+        node.create_subscription(FLOAT64, "y", self.outputs.append, depth)
+        node.create_subscription(FLOAT64, "u", self.inputs.append, depth)
+
+    def _on_history(self, past) -> None:
+        self.supervisor.reset(np.asarray(past, dtype=float)[None, :])
+        self.history = past
+
+    def expected_subscribers(self) -> list:
+        rec, scheme = self.runtime["with_recorder"], self.config.scheme
+        pubs = [(self.pub_theta, graph_subscribers("theta_sigma", scheme, rec)),
+                (self.pub_diag, graph_subscribers("diagnostics", scheme, rec))]
+        if self.pub_beta is not None:
+            pubs.append((self.pub_beta, graph_subscribers("beta", scheme, rec)))
+        return pubs
+
+    def process_ready_steps(self) -> None:
+        """Run every step whose y(k) and u(k-1) have both arrived."""
+        while self.history is not None and self.outputs and (self.step == 0 or self.inputs):
+            y = self.outputs.popleft()
+            u_prev = 0.0 if self.step == 0 else self.inputs.popleft()
+            out = self.supervisor.step(np.array([y]), np.array([u_prev]))
+            self.pub_theta.publish(float(out.theta_sigma[0]))
+            if self.pub_beta is not None:
+                self.pub_beta.publish(out.beta[0])
+            self.pub_diag.publish(np.concatenate([[self.step, out.sigma[0] + 1], out.performance[0], out.estimates[0]]))
+            self.step += 1
+
+    def run(self, shutdown) -> None:
+        wait_for_subscribers(self.node, self.expected_subscribers(), self.runtime["match_timeout"], shutdown)
+        while not shutdown.requested:
+            self.process_ready_steps()
+            self.node.spin_once(0.1)
+
+
+def _main(args, shutdown) -> int:
+    config = load_config(args.params_file, args.overrides)
+    with create_node(args.name or "supervisor", args.namespace) as node:
+        SupervisorNode(config, node, args.runtime).run(shutdown)
+    return 0
+
+
+def main(argv=None) -> int:
+    """Console entry point ``supervisor_node``."""
+    return run_node("supervisor", _main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

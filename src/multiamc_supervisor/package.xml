@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>multiamc_supervisor</name>
+  <version>0.1.0</version>
+  <description>Multi-AMC supervisor node: parallel estimators, hysteresis switching and the mixer.</description>
+  <maintainer email="dev@multiamc.invalid">multiamc developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>multiamc_core</exec_depend>
+  <exec_depend>multiamc_transport</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,68 @@
+"""The node graph as separate processes: equivalence with the in-process simulation, modes, stop."""
+import itertools
+import os
+
+import numpy as np
+import pytest
+
+from multiamc_core.config import load_config
+from multiamc_core.simulation import simulate
+
+_domain = itertools.count(os.getpid() % 50 + 100)
+
+
+def _run(workspace, config_path, tmp_path, mode="lockstep", **scenario):
+    from orchestrator import Graph
+    overrides = {f"scenario.{k}": v for k, v in scenario.items()}
+    config = load_config(config_path, overrides)
+    graph = Graph(config, overrides, mode, "/equiv", tmp_path, domain_id=next(_domain))
+    return config, graph.run()
+
+
+@pytest.mark.parametrize("scheme, theta, case, seed", [
+    ("multi-amc", 0.05, "ideal", 0),
+    ("amc", 0.5, "noisy", 3),
+    ("appc", 0.2, "noisy", 5),
+])
+def test_lockstep_graph_equals_the_in_process_simulation(workspace, default_config_path, tmp_path,
+                                                         scheme, theta, case, seed):
+    config, result = _run(workspace, default_config_path, tmp_path, scheme=scheme, theta=theta, case=case, seed=seed)
+    ref = simulate(config, scheme, [theta], [case], [seed])
+    rec = result.recording.values
+    steps = config.steps
+    assert steps == 1000
+    for topic, expected in (("y", ref.y[0]), ("u", ref.u[0]), ("theta_sigma", ref.theta_sigma[0]),
+                            ("y_ref", ref.y_ref[0])):
+        assert len(rec[topic]) == steps, topic
+        np.testing.assert_allclose(rec[topic], expected, rtol=0, atol=1e-9, err_msg=topic)
+    if scheme == "appc":
+        assert "beta" not in rec
+    else:
+        np.testing.assert_allclose(np.array(rec["beta"]), ref.beta[0], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(np.array(rec["diagnostics"])[:, 1] - 1, ref.sigma[0])
+    np.testing.assert_array_equal(np.array(rec["diagnostics"])[:, 0], np.arange(steps))
+    np.testing.assert_array_equal(rec["/clock"], np.round(np.arange(steps) * 0.1 * 1e9).astype(int))
+    assert result.exit_codes == {"supervisor": 0, "controller": 0, "plant": 0}
+    assert result.plant_report["deadline_misses"] == 0
+
+
+def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, tmp_path):
+    config, result = _run(workspace, default_config_path, tmp_path, mode="realtime", duration=3.0)
+    report = result.plant_report
+    assert report["mode"] == "realtime" and report["steps"] == 30
+    assert report["wall_s"] >= 2.85  # 30 ticks of 0.1 s
+    assert report["deadline_misses"] >= 0 and report["latency_ms"]["p50"] > 0
+    assert len(result.recording.values["y"]) == 30
+    assert "/clock" not in result.recording.values
+
+
+def test_the_demo_command_prints_a_summary(workspace, tmp_path):
+    import subprocess
+    import sys
+    from conftest import ROOT
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "5", "--out",
+                          str(tmp_path / "run"), "--domain-id", str(next(_domain))],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "RMS of y - y_m" in out.stdout and "deadline misses" in out.stdout
+    assert (tmp_path / "run" / "summary.json").exists()

@@ -43,8 +43,6 @@ def main(argv=None) -> int:
     config = _cli.load_config_or_exit(args.config, overrides)
     _cli.require_verified_bank(config, args.accept_failed_checks)
     out = args.out or _cli.ROOT / "runs" / f"{config.scheme}_{config.case}_theta{config.theta:g}_seed{config.seed}"
-    if args.accept_failed_checks:
-        overrides = dict(overrides)
     from orchestrator import Graph, GraphError, trajectories_from
     from simulate import run_metrics
     graph = Graph(config, overrides, args.mode, args.namespace, out, args.domain_id)

@@ -22,6 +22,8 @@ def scenario_parser(description: str) -> argparse.ArgumentParser:
     parser.add_argument("--case", choices=("ideal", "noisy"), help="ideal, or input noise + 1-sample delay")
     parser.add_argument("--seed", type=int, help="seed of the initial state and the noise (default: the file's)")
     parser.add_argument("--duration", type=float, help="run length in seconds (default: the file's)")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="override any field of the file, e.g. sample_time:=0.05 (repeatable)")
     parser.add_argument("--accept-failed-checks", action="store_true",
                         help="run even if the bank fails scripts/verify_bank.py")
     return parser
@@ -29,9 +31,17 @@ def scenario_parser(description: str) -> argparse.ArgumentParser:
 
 def scenario_overrides(args) -> dict:
     """Configuration overrides from the scenario flags that were given."""
+    import yaml
+    overrides = {}
+    for item in args.param:
+        name, sep, text = item.partition(":=")
+        if not sep or not name:
+            _cli.fail(f"--param expects NAME:=VALUE, got {item!r}")
+        overrides[name] = yaml.safe_load(text)
     names = {"scheme": "scenario.scheme", "theta": "scenario.theta", "case": "scenario.case",
              "seed": "scenario.seed", "duration": "scenario.duration"}
-    return {field: getattr(args, flag) for flag, field in names.items() if getattr(args, flag) is not None}
+    overrides.update({field: getattr(args, flag) for flag, field in names.items() if getattr(args, flag) is not None})
+    return overrides
 
 
 def format_metrics(config, metrics: dict) -> str:

@@ -58,6 +58,11 @@ class PlantNode:
         """Run the scenario's steps; return the run report."""
         cfg, rt = self.config, self.runtime
         wait_for_subscribers(self.node, self.expected_subscribers(), rt["match_timeout"], shutdown)
+        # Matching is seen by the writer first; data sent before a reader has matched the writer
+        # would only arrive with the next reliable heartbeat (~100 ms later).
+        settle = time.monotonic() + rt["settle_time"]
+        while (left := settle - time.monotonic()) > 0:
+            self.node.spin_once(left)
         self.pub_history.publish(self.plant.past_outputs[0])
         steps, misses = cfg.steps, 0
         started = time.perf_counter()

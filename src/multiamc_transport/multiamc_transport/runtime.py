@@ -23,6 +23,7 @@ RUNTIME_PARAMETERS = {
     "match_timeout": 15.0,       # s to wait for the expected subscribers
     "step_timeout": 10.0,        # s the lock-step plant waits for u(k)
     "depth": 1000,               # keep-last depth of every loop topic
+    "settle_time": 0.3,          # s the plant waits after matching, so readers have matched it too
 }
 MODES = ("lockstep", "realtime")
 

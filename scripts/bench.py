@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Benchmarks: the batched Monte Carlo against a per-run loop, and the node graph.
+
+In-process: both tables in full (2 cases × 3 schemes × 7 θ* × 20 runs × 1,000
+steps), batched as scripts/monte_carlo.py runs them, and in the same run the
+same work through a straightforward loop over single runs of the same core
+objects (timed on a sample of runs; steps/s compared). Graph: lock-step
+steps/s over a 1,000-step run with all nodes, start-up time to the first step,
+real-time runs at Ts = 0.1 s and 10 ms with deadline misses and y→u latency.
+Writes results/bench.md.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import _cli
+
+
+def machine() -> str:
+    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").exists() else "?"
+    return f"{platform.node()}: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
+
+
+def bench_in_process(config, sample_runs: int) -> list[str]:
+    import numpy as np
+    from multiamc_core.montecarlo import monte_carlo, run_seed
+    from multiamc_core.paper import PAPER_THETAS
+    from multiamc_core.simulation import simulate
+    cases, runs = ["ideal", "noisy"], 20
+    rows, wall = monte_carlo(config, cases, PAPER_THETAS, runs, seed=0)
+    total = len(cases) * len(PAPER_THETAS) * runs * 3 * config.steps
+    batched = total / wall
+    grid = [(c, t, s) for c in cases for t in PAPER_THETAS for s in ("multi-amc", "amc", "appc")]
+    rng = np.random.default_rng(0)
+    picks = [grid[i] for i in rng.choice(len(grid), size=min(sample_runs, len(grid)), replace=False)]
+    start = time.perf_counter()
+    for case, theta, scheme in picks:
+        simulate(config, scheme, [theta], [case], [run_seed(0, theta, 0)])
+    loop_wall = time.perf_counter() - start
+    per_run = len(picks) * config.steps / loop_wall
+    return [
+        "## In-process (core)",
+        "",
+        "| what | wall | closed-loop steps/s |",
+        "|---|---|---|",
+        f"| both tables batched (840 runs × {config.steps} steps) | {wall:.2f} s | {batched:,.0f} |",
+        f"| per-run loop, same objects ({len(picks)} runs sampled) | {loop_wall:.2f} s "
+        f"(≈ {total / per_run:.0f} s for all 840) | {per_run:,.0f} |",
+        "",
+        f"Batched / per-run: **{batched / per_run:.1f}×** (goal ≥ 30×); both tables in {wall:.2f} s (goal ≤ 2 s).",
+        "",
+    ]
+
+
+def _graph(config, overrides, mode, domain):
+    from orchestrator import Graph
+    out = Path(tempfile.mkdtemp(prefix="multiamc-bench-"))
+    return Graph(config, overrides, mode, "/bench", out, domain_id=domain).run()
+
+
+def bench_graph(config_path, realtime_s: float, fast_realtime_s: float) -> list[str]:
+    lines = ["## Node graph (separate processes, Cyclone DDS on loopback)", "",
+             "| run | steps | wall | steps/s | start-up to first step | deadline misses | y→u latency p50 / p99 / max (ms) |",
+             "|---|---|---|---|---|---|---|"]
+    runs = [("lock-step, 1,000 steps", "lockstep", {}),
+            (f"real-time Ts = 0.1 s, {realtime_s:g} s", "realtime", {"scenario.duration": realtime_s}),
+            (f"real-time Ts = 10 ms, {fast_realtime_s:g} s", "realtime",
+             {"sample_time": 0.01, "scenario.duration": fast_realtime_s})]
+    for i, (label, mode, overrides) in enumerate(runs):
+        if overrides.get("scenario.duration", 1) <= 0:
+            continue
+        config = _cli.load_config_or_exit(config_path, overrides)
+        print(f"bench: {label} ...", file=sys.stderr, flush=True)
+        result = _graph(config, overrides, mode, 150 + i)
+        rep = result.plant_report
+        lat = rep["latency_ms"]
+        lines.append(f"| {label} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
+                     f"{result.startup_s:.2f} s | {rep['deadline_misses']} | "
+                     f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} |")
+    lines += ["", "Goals: lock-step ≥ 1,000 steps/s; start-up ≤ 3 s; real-time at 0.1 s: 0 misses and p99 ≤ 5 ms; "
+              "at 10 ms: 0 misses (stretch).", ""]
+    return lines
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default=str(_cli.DEFAULT_CONFIG))
+    parser.add_argument("--part", choices=("all", "in-process", "graph"), default="all")
+    parser.add_argument("--sample-runs", type=int, default=12, help="single runs timed for the per-run loop (default 12)")
+    parser.add_argument("--realtime-s", type=float, default=300.0, help="real-time run at Ts = 0.1 s, seconds (default 300)")
+    parser.add_argument("--fast-realtime-s", type=float, default=60.0, help="real-time run at Ts = 10 ms, seconds (default 60)")
+    parser.add_argument("--out", default=str(_cli.ROOT / "results" / "bench.md"))
+    args = parser.parse_args(argv)
+    config = _cli.load_config_or_exit(args.config)
+    lines = ["# Benchmarks", "", f"Command: `{' '.join(shlex.quote(a) for a in ['scripts/bench.py'] + sys.argv[1:])}`  ",
+             f"Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}  ", f"Machine: {machine()}  ",
+             f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}", ""]
+    if args.part in ("all", "in-process"):
+        lines += bench_in_process(config, args.sample_runs)
+    if args.part in ("all", "graph"):
+        if not (_cli.ROOT / "ros2_ws" / "install" / "setup.bash").exists():
+            subprocess.run([str(_cli.ROOT / "scripts" / "build")], check=True)
+        lines += bench_graph(args.config, args.realtime_s, args.fast_realtime_s)
+    text = "\n".join(lines)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -20,7 +20,7 @@ from .design import ControllerBank, design_bank
 from .estimators import EstimatorSettings
 from .family import TwoCart
 from .polynomials import max_root_modulus, power_of_linear
-from .switching import SIGNALS
+from .switching import DEFAULT_FORGETTING, DEFAULT_WARMUP, SIGNALS
 
 SCHEMES = ("multi-amc", "amc", "appc")
 SECTIONS = ("/**", "plant", "supervisor", "controller")
@@ -76,6 +76,8 @@ class Config:
     duration: float
     initial_state_range: float
     raw: dict = field(repr=False, compare=False, default_factory=dict)
+    switching_warmup: int = DEFAULT_WARMUP  # W of the signal max_average_warmup (samples)
+    switching_forgetting: float = DEFAULT_FORGETTING  # λ of the signal forgetting
 
     @property
     def steps(self) -> int:
@@ -305,11 +307,16 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
     nd_weight = r.number(s, "estimator.nd_weight", rule=">= 0", check=lambda v: v >= 0)
     filter_pole = r.number(s, "estimator.filter_pole", rule="inside the unit circle (Λp Schur)", check=lambda v: abs(v) < 1)
     filter_gain = r.number(s, "estimator.filter_gain", **positive)
+    dead_zone = r.number(s, "estimator.dead_zone", 0.0, rule=">= 0 (0: no dead zone)", check=lambda v: v >= 0)
     lam = power_of_linear(filter_pole, family.order, filter_gain)
     if not max_root_modulus(lam) < 1:
         r.fail("estimator.filter_pole", "Λp must be Schur")
     hysteresis = r.number(s, "switching.hysteresis", **positive)
     initial_index = r.integer(s, "switching.initial_index", rule=f"a candidate index in 1..{n}", check=lambda v: 1 <= v <= n)
+    warmup = r.integer(s, "switching.warmup", DEFAULT_WARMUP, rule="a whole number of samples >= 0",
+                       check=lambda v: v >= 0)
+    forgetting = r.number(s, "switching.forgetting", DEFAULT_FORGETTING, rule="in (0, 1]",
+                          check=lambda v: 0 < v <= 1)
     initial = r.vector(s, "multi_amc.initial_estimates", None, length=n) if r.get(s, "multi_amc.initial_estimates", None) is not None else (lower + upper) / 2
     for i, th in enumerate(initial):
         if not lower[i] <= th <= upper[i]:
@@ -328,12 +335,13 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
     return Config(
         source=source, sample_time=ts, plant=plant, lower=lower, upper=upper, bank=bank, bank_design=design,
         accept_failed_checks=accept_failed, printed_intervals=printed,
-        estimator=EstimatorSettings(gain=gain, delta0=delta0, nd_weight=nd_weight, filter_poly=lam),
+        estimator=EstimatorSettings(gain=gain, delta0=delta0, nd_weight=nd_weight, filter_poly=lam,
+                                    dead_zone=dead_zone),
         hysteresis=hysteresis, initial_index=initial_index - 1, initial_estimates=initial,
         amc_initial_estimate=amc_initial, appc_target_candidate=target_candidate - 1, appc_target_theta=target_theta,
         reference_low=ref_low, reference_high=ref_high, reference_period=period, cases=cases,
         scheme=scheme, theta=theta, case=case, seed=seed, duration=duration, initial_state_range=state_range,
-        raw=raw,
+        raw=raw, switching_warmup=warmup, switching_forgetting=forgetting,
     )
 
 

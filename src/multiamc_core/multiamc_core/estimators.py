@@ -28,12 +28,16 @@ class EstimatorSettings:
         Weight w of n_d in m_s² = 1 + φ² + w·n_d (printed: 1).
     filter_poly : ndarray
         Λp(z), Schur, degree n (descending powers).
+    dead_zone : float
+        Dead zone g0 ≥ 0 on the update (the paper's Remark 2): θ_i is updated
+        only while |ε_i m_s| > g0. 0 (the default, as printed) is no dead zone.
     """
 
     gain: float
     delta0: float
     nd_weight: float
     filter_poly: np.ndarray
+    dead_zone: float = 0.0
 
 
 class RegressorFilters:
@@ -74,7 +78,10 @@ class GradientEstimators:
 
     ``ε_i = (ζ - θ_i φ)/m_s²``, ``θ_i ← Pr_[L_i, U_i](θ_i + Γ ε_i φ)``,
     ``m_s² = 1 + φ² + w·n_d``, ``n_d(t) = δ0 n_d(t-1) + u(t-1)² + y(t-1)²``, n_d(0) = 0.
-    The first update is at t = 1 (θ_i(0) is the initial estimate).
+    The first update is at t = 1 (θ_i(0) is the initial estimate). With a dead
+    zone g0 > 0 (Remark 2) the update is switched off where |ε_i m_s| ≤ g0:
+    ``θ_i ← Pr(θ_i + Γ ε_i φ)`` if |ε_i m_s| > g0, else θ_i is kept. The
+    weighted errors returned for the performance signals are not affected.
 
     Parameters
     ----------
@@ -121,5 +128,9 @@ class GradientEstimators:
         ms2 = (1.0 + phi * phi + s.nd_weight * self._nd)[:, None]
         phi = phi[:, None]
         eps = (zeta[:, None] - self.theta * phi) / ms2
-        self.theta = np.clip(self.theta + s.gain * eps * phi, self.lower, self.upper)
-        return eps * eps * ms2
+        weighted = eps * eps * ms2
+        step = s.gain * eps * phi
+        if s.dead_zone > 0:
+            step = np.where(weighted > s.dead_zone * s.dead_zone, step, 0.0)
+        self.theta = np.clip(self.theta + step, self.lower, self.upper)
+        return weighted

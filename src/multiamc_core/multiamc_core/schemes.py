@@ -22,6 +22,11 @@ def robust_flags(config: Config, cases) -> np.ndarray:
     return np.array([config.cases[c].signal == "max_average" for c in cases])
 
 
+def signal_kinds(config: Config, cases) -> np.ndarray:
+    """Per run: the name of the case's switching signal (see switching.SIGNALS)."""
+    return np.array([config.cases[c].signal for c in cases])
+
+
 def build_supervisor(config: Config, scheme: str, cases) -> Supervisor:
     """The supervisor of ``scheme`` for a batch whose runs have the given cases."""
     batch = len(cases)
@@ -37,7 +42,8 @@ def build_supervisor(config: Config, scheme: str, cases) -> Supervisor:
         switch = None
     else:
         raise ValueError(f"unknown scheme {scheme!r}")
-    signals = PerformanceSignals(robust_flags(config, cases), estimators.theta.shape)
+    signals = PerformanceSignals(signal_kinds(config, cases), estimators.theta.shape,
+                                 warmup=config.switching_warmup, forgetting=config.switching_forgetting)
     mixer = None if scheme == "appc" else Mixer(config.lower, config.upper)
     return Supervisor(estimators, signals, switch, mixer)
 

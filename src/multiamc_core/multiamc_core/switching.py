@@ -1,9 +1,19 @@
-"""Performance signals (14)/(15) and the hysteresis switching logic (16)-(17)."""
+"""Performance signals (14)/(15) and their robust variants, and the hysteresis switching logic (16)-(17)."""
 from __future__ import annotations
 
 import numpy as np
 
-SIGNALS = ("sum", "max_average")  # eq. (14), eq. (15)
+# The switching signals a case can select (cases.<case>.signal), with e_i(t) = (ε_i m_s)²(t):
+#   sum                 eq. (14): J_i(t) = Σ_{τ≤t} e_i(τ)
+#   max_average         eq. (15): J_i(t) = max_{0<q≤t} (1/q) Σ_{τ≤q} e_i(τ)
+#   max_average_warmup  (15) whose running maximum starts after W samples (supervisor switching.warmup):
+#                       J_i(t) = (1/t) Σ_{τ≤t} e_i(τ)                       for 0 < t < W,
+#                       J_i(t) = max_{W≤q≤t} (1/q) Σ_{τ≤q} e_i(τ)           for t ≥ W
+#   forgetting          (14) with exponential forgetting λ (supervisor switching.forgetting):
+#                       J_i(t) = λ J_i(t-1) + e_i(t),  J_i(0) = e_i(0) = 0
+SIGNALS = ("sum", "max_average", "max_average_warmup", "forgetting")
+DEFAULT_WARMUP = 0  # W: with W ≤ 1, max_average_warmup is (15)
+DEFAULT_FORGETTING = 1.0  # λ: with λ = 1, forgetting is (14)
 
 
 class PerformanceSignals:
@@ -13,22 +23,59 @@ class PerformanceSignals:
     eq. (15): J_i(t) = max_{0<q≤t} (1/q) Σ_{τ≤q} (ε_i m_s)². The error at t = 0
     is zero (no estimate has been updated yet), so (15) averages q samples.
 
+    ``max_average_warmup`` is (15) whose running maximum starts at q = W: before
+    W samples J_i is the plain running average (1/t) Σ_{τ≤t}, so the first
+    transient sets the maximum at most with weight 1/W. ``forgetting`` is the
+    exponentially forgotten cost J_i(t) = λ J_i(t-1) + (ε_i m_s)²: bounded when
+    the errors are, but (unlike (14)/(15)) not monotone, so A1 of the HSL lemma
+    is not guaranteed and switching need not stop; the hysteresis h still
+    prevents chattering. See :data:`SIGNALS`.
+
     Parameters
     ----------
-    robust : array_like of bool, shape (B,)
-        Per run: use (15) instead of (14).
+    robust : array_like, shape (B,)
+        Per run, either a bool (legacy: True uses (15), False (14)) or the name
+        of a signal in :data:`SIGNALS`.
     shape : tuple (B, N)
+    warmup : int
+        W of ``max_average_warmup`` (samples, ≥ 0).
+    forgetting : float
+        λ of ``forgetting``, in (0, 1].
     """
 
-    def __init__(self, robust, shape: tuple[int, int]):
-        self._robust = np.asarray(robust, dtype=bool)[:, None]
+    def __init__(self, robust, shape: tuple[int, int], warmup: int = DEFAULT_WARMUP,
+                 forgetting: float = DEFAULT_FORGETTING):
+        kinds = np.asarray(robust)
+        if kinds.dtype == bool:
+            kinds = np.where(kinds, "max_average", "sum")
+        unknown = set(kinds.tolist()) - set(SIGNALS)
+        if unknown:
+            raise ValueError(f"unknown switching signal(s) {sorted(unknown)}; expected one of {', '.join(SIGNALS)}")
+        if isinstance(warmup, bool) or int(warmup) != warmup or warmup < 0:
+            raise ValueError(f"warm-up W must be a whole number of samples >= 0, got {warmup!r}")
+        if not 0 < forgetting <= 1:
+            raise ValueError(f"forgetting λ must be in (0, 1], got {forgetting!r}")
+        self.warmup = int(warmup)
+        self.forgetting = float(forgetting)
+        self._kinds = kinds
+        self._robust = (kinds == "max_average")[:, None]
+        self._warm = (kinds == "max_average_warmup")[:, None]
+        self._forget = (kinds == "forgetting")[:, None]
+        self._any_warm = bool(self._warm.any())
+        self._any_forget = bool(self._forget.any())
         self._sum = np.zeros(shape)
         self._max_average = np.zeros(shape)
+        self._warm_max = np.zeros(shape) if self._any_warm else None
+        self._forgotten = np.zeros(shape) if self._any_forget else None
         self._t = 0
 
     def reset(self) -> None:
         self._sum[...] = 0.0
         self._max_average[...] = 0.0
+        if self._any_warm:
+            self._warm_max[...] = 0.0
+        if self._any_forget:
+            self._forgotten[...] = 0.0
         self._t = 0
 
     def update(self, weighted_error) -> np.ndarray:
@@ -36,8 +83,17 @@ class PerformanceSignals:
         self._sum = self._sum + weighted_error
         if self._t > 0:
             self._max_average = np.maximum(self._max_average, self._sum / self._t)
+        out = np.where(self._robust, self._max_average, self._sum)
+        if self._any_warm:
+            if self._t > 0:
+                average = self._sum / self._t
+                self._warm_max = average if self._t <= self.warmup else np.maximum(self._warm_max, average)
+            out = np.where(self._warm, self._warm_max, out)
+        if self._any_forget:
+            self._forgotten = self.forgetting * self._forgotten + weighted_error
+            out = np.where(self._forget, self._forgotten, out)
         self._t += 1
-        return np.where(self._robust, self._max_average, self._sum)
+        return out
 
 
 class HysteresisSwitch:

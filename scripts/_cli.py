@@ -37,7 +37,7 @@ def require_verified_bank(config, accept: bool, delay: int = 0):
     reasons = ", ".join(filter(None, [
         f"candidates {' '.join(failing)} fail their checks" if failing else "",
         "the subsets do not cover Ω" if not report.covers else "",
-        f"C2 fails (max|root| {report.c2_worst_root:.4f} at θ = {report.c2_worst_theta:.4g})" if not report.c2_holds else "",
+        f"assumption C2 fails (max|root| {report.c2_worst_root:.4f} at θ = {report.c2_worst_theta:.4g})" if not report.c2_holds else "",
     ]))
     if accept or config.accept_failed_checks:
         print(f"warning: {config.source}: the bank fails verification ({reasons}); running it anyway",

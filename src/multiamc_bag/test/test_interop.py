@@ -1,0 +1,58 @@
+"""(b) The bag is a standard rosbag2/MCAP: rosbags and mcap read the same messages; Jazzy metadata."""
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+TYPES = {"/clock": "rosgraph_msgs/msg/Clock", "/multiamc/beta": "std_msgs/msg/Float64MultiArray",
+         "/multiamc/diagnostics": "std_msgs/msg/Float64MultiArray", "/multiamc/y_history": "std_msgs/msg/Float64MultiArray",
+         **{f"/multiamc/{t}": "std_msgs/msg/Float64" for t in ("y", "u", "y_ref", "theta_sigma")}}
+
+
+def values(msg):
+    if hasattr(msg, "clock"):
+        return (msg.clock.sec, msg.clock.nanosec)
+    return tuple(np.atleast_1d(np.asarray(msg.data, dtype=float)).tolist())
+
+
+def test_rosbags_and_mcap_read_the_same_messages(bags):
+    bag = bags["multi-amc"]
+    with AnyReader([bag]) as reader:
+        a = [(c.topic, t, values(reader.deserialize(raw, c.msgtype))) for c, t, raw in reader.messages()]
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        mcap = make_reader(f, decoder_factories=[DecoderFactory()])
+        b = []
+        for schema, channel, message, decoded in mcap.iter_decoded_messages(log_time_order=True):
+            assert message.publish_time == message.log_time
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            assert "offered_qos_profiles" in channel.metadata
+            b.append((channel.topic, message.log_time, values(decoded)))
+    assert len(a) == 7 * 1000 + 1
+    assert sorted(a) == sorted(b)
+    y = [(t, v) for topic, t, v in a if topic == "/multiamc/y"]
+    assert [t for t, _ in y] == [k * 100_000_000 for k in range(1000)]
+    embedded = next(m for m in make_reader(open(next(bag.glob("*.mcap")), "rb")).iter_metadata() if m.name == "rosbag2")
+    assert yaml.safe_load(embedded.metadata["serialized_metadata"])["ros_distro"] == "jazzy"
+
+
+@pytest.mark.parametrize("scheme", ["multi-amc", "appc"])
+def test_metadata_is_jazzy_version_9(bags, scheme):
+    info = yaml.safe_load((bags[scheme] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap" and info["ros_distro"] == "jazzy"
+    assert info["relative_file_paths"] == [f"{scheme}.mcap"]
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 0
+    assert info["duration"]["nanoseconds"] == 999 * 100_000_000
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    expected = {k: v for k, v in TYPES.items() if not (scheme == "appc" and k.endswith("/beta"))}
+    assert {k: t["topic_metadata"]["type"] for k, t in topics.items()} == expected
+    for name, t in topics.items():
+        meta = t["topic_metadata"]
+        assert t["message_count"] == (1 if name.endswith("y_history") else 1000)
+        assert meta["serialization_format"] == "cdr"
+        assert meta["type_description_hash"].startswith("RIHS01_")
+        (qos,) = meta["offered_qos_profiles"]
+        assert (qos["reliability"], qos["durability"], qos["history"], qos["depth"]) == ("reliable", "volatile", "keep_last", 10)
+    assert info["message_count"] == sum(t["message_count"] for t in topics.values())
+    assert info["files"][0]["message_count"] == info["message_count"]

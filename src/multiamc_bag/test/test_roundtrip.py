@@ -1,0 +1,86 @@
+"""(a) A bag written from an in-process simulation reads back exactly, with the same metrics."""
+import math
+
+import numpy as np
+import pytest
+from conftest import NAMESPACE, SCHEMES, diagnostics_row, scenario
+
+from multiamc_bag import BagRecorder, read_bag, run_metrics
+from multiamc_bag.storage import SCENARIO_FILE
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_arrays_equal_the_trajectories(scheme, bags, trajectories, config):
+    tr = trajectories[scheme]
+    run = read_bag(bags[scheme])
+    steps = tr.y.shape[1]
+    assert run.steps == steps and run.sample_time == config.sample_time
+    assert run.scenario == {**scenario(config, scheme, steps), "namespace": NAMESPACE, "sample_time": config.sample_time}
+    for name in ("y", "u", "y_ref", "theta_sigma"):
+        np.testing.assert_array_equal(getattr(run, name), getattr(tr, name)[0], err_msg=name)
+    if scheme == "appc":
+        assert run.beta is None and run.sigma is None
+    else:
+        np.testing.assert_array_equal(run.beta, tr.beta[0])
+        np.testing.assert_array_equal(run.sigma, tr.sigma[0])
+    rows = np.array([diagnostics_row(tr, k) for k in range(steps)])
+    m = (rows.shape[1] - 2) // 2
+    assert m == (7 if scheme == "multi-amc" else 1)
+    np.testing.assert_array_equal(run.performance, rows[:, 2:2 + m])
+    np.testing.assert_array_equal(run.estimates, rows[:, 2 + m:])
+    np.testing.assert_array_equal(run.y_history, [0.1, 0.2, 0.3, 0.4])
+    np.testing.assert_array_equal(run.clock, np.arange(steps) * 100_000_000)
+    np.testing.assert_array_equal(run.time, tr.time)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_metrics_equal_the_in_process_ones(scheme, bags, trajectories):
+    tr = trajectories[scheme]
+    expected = {k: v[0].item() for k, v in tr.metrics().items()}
+    got = run_metrics(read_bag(bags[scheme]))
+    assert got["rms"] == expected["rms"]
+    for key in ("convergence_s", "switches"):
+        if math.isnan(expected[key]):
+            assert got[key] is None, key
+        else:
+            assert got[key] == expected[key], key
+    assert got["diverged"] is bool(expected["diverged"]) is False
+    assert got["final_theta_sigma"] == tr.theta_sigma[0, -1]
+    assert got["final_sigma"] == (None if tr.sigma is None else tr.sigma[0, -1] + 1)
+
+
+def test_scenario_sidecar_and_no_overwrite(bags, config):
+    assert (bags["amc"] / SCENARIO_FILE).is_file()
+    with pytest.raises(FileExistsError, match="not overwriting"):
+        BagRecorder(bags["amc"], NAMESPACE, config.sample_time, {"scheme": "amc"})
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="namespace"):
+        BagRecorder(tmp_path / "a", "multiamc", 0.1, {})
+    with pytest.raises(ValueError, match="contradicts"):
+        BagRecorder(tmp_path / "b", "/m", 0.1, {"sample_time": 0.2})
+    with BagRecorder(tmp_path / "c", "/m", 0.1, {"scheme": "amc"}) as rec:
+        with pytest.raises(ValueError, match="unknown topic 'x'"):
+            rec.write("x", 0, 1.0)
+        with pytest.raises(ValueError, match="step must be >= 0"):
+            rec.write("y", -1, 1.0)
+    rec.close()  # idempotent
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.write("y", 0, 1.0)
+
+
+def test_signal_during_a_write_closes_after_it(tmp_path):
+    """close_soon from inside write (as a signal handler would run) keeps that message, then closes."""
+    called = []
+    rec = BagRecorder(tmp_path / "bag", "/m", 0.1, {"scheme": "appc", "steps": 1})
+
+    class Interrupting(float):
+        def __float__(self):
+            rec.close_soon(lambda: called.append(True))
+            return 2.5
+
+    rec.write("y", 0, Interrupting())
+    assert called == [True]
+    run = read_bag(tmp_path / "bag", complete=False)
+    assert run.y.tolist() == [2.5]

@@ -5,6 +5,15 @@ Prints each candidate's stability interval Θ_i (beside the printed one when
 the file has it), whether Ω_i ⊂ Θ_i, the cover of Ω, assumption C2 (the
 blended loop is Schur on Ω) with its worst root, and Schur-ness of each R_i.
 Exit status 0 when every check holds, 1 otherwise.
+
+With --propose it also proposes subsets Ω_i that lie inside the stability
+intervals Θ_i computed with the --delay, and still cover Ω. Rule (log scale):
+shrink each Θ_i = [a, b] by the relative margin m to [a(1+m), b/(1+m)];
+make each overlap Ω_i ∩ Ω_{i+1} the middle fraction f (--overlap, default 0.5)
+of the neighbours' shrunk common stretch, centred on its geometric centre;
+Ω_1 starts at min Ω and Ω_N ends at max Ω. With --margin the given m is used,
+otherwise the smallest m of 0.05, 0.10, ..., 0.30 whose subsets pass every check
+(with the delay and without). The exit status is then that of the proposal.
 """
 from __future__ import annotations
 
@@ -25,9 +34,21 @@ def main(argv=None) -> int:
     parser.add_argument("--delay", type=int, default=0, metavar="N",
                         help="input delay of N samples in the loop (robustness check; default 0)")
     parser.add_argument("--grid-max", type=float, default=5.0, help="upper end of the θ grid for Θ_i (default 5)")
+    parser.add_argument("--propose", action="store_true",
+                        help="propose subsets inside the delayed intervals that cover Ω (see above)")
+    parser.add_argument("--margin", type=float, default=None, metavar="M",
+                        help="relative margin inside each delayed Θ_i (default: smallest of 0.05..0.30 that passes)")
+    parser.add_argument("--overlap", type=float, default=None, metavar="F",
+                        help="fraction of the neighbours' common stretch given to the overlap (default 0.5)")
     args = parser.parse_args(argv)
     if args.delay < 0:
         _cli.fail("--delay must be >= 0")
+    if (args.margin is not None or args.overlap is not None) and not args.propose:
+        _cli.fail("--margin and --overlap need --propose")
+    if args.margin is not None and args.margin < 0:
+        _cli.fail("--margin must be >= 0")
+    if args.overlap is not None and not 0 < args.overlap <= 1:
+        _cli.fail("--overlap must be in (0, 1]")
     config = _cli.load_config_or_exit(args.config)
     from multiamc_core.verification import GRID_STEP, verify_bank
     report = verify_bank(config, delay=args.delay, grid_max=args.grid_max)
@@ -68,9 +89,39 @@ def main(argv=None) -> int:
         print("FAIL")
         for f in failures:
             print(f"  {f}")
+    else:
+        print("PASS")
+    if args.propose:
+        return _propose(config, args)
+    return 1 if failures else 0
+
+
+def _propose(config, args) -> int:
+    from multiamc_core.verification import (PROPOSAL_OVERLAP, ProposalError, propose_robust_subsets,
+                                            propose_subsets)
+    overlap = PROPOSAL_OVERLAP if args.overlap is None else args.overlap
+    print()
+    try:
+        if args.margin is None:
+            proposal = propose_robust_subsets(config, args.delay, overlap=overlap, grid_max=args.grid_max)
+        else:
+            proposal = propose_subsets(config, args.delay, args.margin, overlap, args.grid_max)
+    except ProposalError as exc:
+        print(f"Proposal (delay {args.delay}): none: {exc}")
         return 1
-    print("PASS")
-    return 0
+    print(f"Proposed subsets inside the Θ_i with input delay {args.delay} "
+          f"(margin {proposal.margin:g}, overlap fraction {proposal.overlap:g}):")
+    for i, (lo, hi) in enumerate(zip(proposal.lower, proposal.upper)):
+        a, b = proposal.intervals[i]
+        print(f"  Ω_{i + 1} = [{lo:.4f}, {hi:.4f}]   inside Θ_{i + 1} = [{a:.3f}, {b:.3f}]")
+    for rep in (proposal.report, proposal.report_without_delay)[:2 if args.delay else 1]:
+        print(f"  with delay {rep.delay}: C2 {'holds' if rep.c2_holds else 'FAILS'}, worst max|root| = "
+              f"{rep.c2_worst_root:.4f} at θ = {rep.c2_worst_theta:.4g}; all checks {'pass' if rep.ok else 'FAIL'}")
+    print("  YAML (/**: ros__parameters: subsets:):")
+    print(f"    lower: [{', '.join(f'{v:.4f}' for v in proposal.lower)}]")
+    print(f"    upper: [{', '.join(f'{v:.4f}' for v in proposal.upper)}]")
+    print("PROPOSAL PASSES" if proposal.ok else "PROPOSAL FAILS")
+    return 0 if proposal.ok else 1
 
 
 if __name__ == "__main__":

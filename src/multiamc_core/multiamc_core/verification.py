@@ -150,3 +150,119 @@ def verify_bank(config: Config, delay: int = 0, grid_max: float = 5.0) -> BankRe
     covers &= reach >= omega[1]
     return BankReport(candidates, bool(covers), delay, float(worst[k]), float(c2_grid[k]),
                       c2_grid[worst >= 1], grid_max)
+
+
+# --- subsets from the delayed stability intervals --------------------------------------------
+
+PROPOSAL_MARGINS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)  # tried in order by propose_robust_subsets
+PROPOSAL_OVERLAP = 0.5
+
+
+class ProposalError(ValueError):
+    """No subsets satisfy the proposal rule (e.g. neighbouring delayed intervals do not overlap)."""
+
+
+@dataclass
+class SubsetProposal:
+    """Subsets Ω_i proposed inside the (delayed) stability intervals, and their checks."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    delay: int
+    margin: float
+    overlap: float
+    intervals: list[tuple[float, float]]  # the Θ_i (with the delay) the rule started from
+    report: BankReport  # verify_bank with the delay, on the proposed subsets
+    report_without_delay: BankReport
+
+    @property
+    def ok(self) -> bool:
+        return self.report.ok and self.report_without_delay.ok
+
+
+def _main_stretch(stretches, omega) -> tuple[float, float]:
+    """The longest stable stretch that meets Ω (log length)."""
+    meets = [(a, b) for a, b in stretches if b >= omega[0] and a <= omega[1]]
+    if not meets:
+        raise ProposalError("a candidate stabilises no θ in Ω")
+    return max(meets, key=lambda ab: np.log(ab[1] / ab[0]))
+
+
+def subsets_inside_intervals(intervals, omega, margin: float, overlap: float = PROPOSAL_OVERLAP):
+    """Subsets Ω_i inside the intervals Θ_i that cover Ω (the proposal rule).
+
+    Rule (log scale, since the Θ_i grow geometrically with θ):
+
+    1. shrink every Θ_i = [a_i, b_i] by the relative ``margin`` m:
+       T_i = [a_i (1 + m), b_i / (1 + m)] ∩ Ω;
+    2. between neighbours (ordered by a_i) the overlap Ω_i ∩ Ω_{i+1} = [L_{i+1}, U_i]
+       is the middle fraction ``overlap`` f of T_i ∩ T_{i+1}, centred on its
+       geometric centre c = √(pq): [c (q/p)^(-f/2), c (q/p)^(f/2)];
+    3. L_1 = min Ω and U_N = max Ω (these must lie in T_1 and T_N).
+
+    Every Ω_i is then inside T_i ⊂ Θ_i, and the Ω_i cover Ω.
+
+    Raises
+    ------
+    ProposalError
+        When neighbouring shrunk intervals do not overlap, or Ω's ends are not
+        inside the first or last one.
+    """
+    if margin < 0 or not 0 < overlap <= 1:
+        raise ValueError("margin must be >= 0 and overlap in (0, 1]")
+    intervals = [tuple(map(float, ab)) for ab in intervals]
+    order = np.argsort([a for a, _ in intervals])
+    shrunk = [(max(a * (1 + margin), omega[0]), min(b / (1 + margin), omega[1])) for a, b in intervals]
+    n = len(intervals)
+    lower, upper = np.empty(n), np.empty(n)
+    first, last = order[0], order[-1]
+    if not shrunk[first][0] <= omega[0] or not shrunk[last][1] >= omega[1]:
+        raise ProposalError(f"with margin {margin:g} the shrunk intervals do not reach Ω's ends")
+    lower[first], upper[last] = omega[0], omega[1]
+    for i, j in zip(order[:-1], order[1:]):
+        p, q = max(shrunk[i][0], shrunk[j][0]), min(shrunk[i][1], shrunk[j][1])
+        if not p < q:
+            raise ProposalError(f"with margin {margin:g}, Θ_{i + 1} and Θ_{j + 1} do not overlap")
+        centre, half = np.sqrt(p * q), (q / p) ** (overlap / 2)
+        lower[j], upper[i] = centre / half, centre * half
+    for i in range(n):
+        if not (shrunk[i][0] - 1e-12 <= lower[i] < upper[i] <= shrunk[i][1] + 1e-12):
+            raise ProposalError(f"with margin {margin:g}, Ω_{i + 1} would not fit inside its interval")
+    return lower, upper
+
+
+def propose_subsets(config: Config, delay: int, margin: float, overlap: float = PROPOSAL_OVERLAP,
+                    grid_max: float = 5.0) -> SubsetProposal:
+    """Apply :func:`subsets_inside_intervals` to the bank's Θ_i with ``delay``, and verify the result."""
+    from dataclasses import replace
+    omega = config.plant.omega
+    delayed = verify_bank(config, delay=delay, grid_max=grid_max)
+    intervals = [_main_stretch(c.intervals, omega) for c in delayed.candidates]
+    lower, upper = subsets_inside_intervals(intervals, omega, margin, overlap)
+    proposed = replace(config, lower=lower, upper=upper)
+    return SubsetProposal(lower, upper, delay, margin, overlap, intervals,
+                          verify_bank(proposed, delay=delay, grid_max=grid_max),
+                          verify_bank(proposed, delay=0, grid_max=grid_max))
+
+
+def propose_robust_subsets(config: Config, delay: int, margins=PROPOSAL_MARGINS,
+                           overlap: float = PROPOSAL_OVERLAP, grid_max: float = 5.0) -> SubsetProposal:
+    """The proposal with the smallest margin (of ``margins``, in order) whose subsets pass every check.
+
+    Raises
+    ------
+    ProposalError
+        When no margin gives subsets that pass (the last failure is named).
+    """
+    why = "no margin given"
+    for margin in margins:
+        try:
+            proposal = propose_subsets(config, delay, margin, overlap, grid_max)
+        except ProposalError as exc:
+            why = str(exc)
+            continue
+        if proposal.ok:
+            return proposal
+        why = (f"with margin {margin:g}, C2 worst max|root| = {proposal.report.c2_worst_root:.4f} "
+               f"at θ = {proposal.report.c2_worst_theta:.4g}")
+    raise ProposalError(f"no margin in {list(margins)} gives subsets that pass with delay {delay}: {why}")

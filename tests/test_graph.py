@@ -59,7 +59,7 @@ def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, t
 def test_the_demo_command_prints_a_summary(workspace, tmp_path):
     import subprocess
     import sys
-    from conftest import ROOT
+    from orchestrator import ROOT
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "5", "--out",
                           str(tmp_path / "run"), "--domain-id", str(next(_domain))],
                          capture_output=True, text=True, timeout=120)

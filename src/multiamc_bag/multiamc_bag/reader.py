@@ -87,6 +87,8 @@ class RecordedRun:
 
 def load_scenario(bag: Path) -> dict:
     """The scenario stored in a bag's metadata.yaml."""
+    if not bag.is_dir():
+        raise BagError(f"{bag}: no such bag directory")
     info = read_metadata(bag)
     if info is None:
         raise BagError(f"{bag}: no metadata.yaml (if its writer was killed, run: recover_bag {bag})")

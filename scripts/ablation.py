@@ -1,0 +1,397 @@
+#!/usr/bin/env python3
+"""Ablation of the noisy-case options: which configuration makes Multi-AMC reliable with the delay?
+
+Runs a fixed, named list of variants of a base configuration (default:
+config/two_cart.yaml) through both cases of the Monte Carlo (20 runs per θ*,
+the paper's 7 θ*, seeds 0 and 1, all three schemes), checks each variant's bank
+with and without the 1-sample delay, applies the selection criterion below
+(fixed in this file before any result was looked at), and writes a Markdown
+report (default results/ablation.md).
+
+    .venv/bin/python scripts/ablation.py            # ~2 minutes on 2 cores
+    .venv/bin/python scripts/ablation.py --runs 5 --seeds 0 --output /tmp/a.md   # quick look
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import datetime as _dt
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+import _cli
+
+ROOT = _cli.ROOT
+PRINTED_CONFIG = ROOT / "config" / "paper_as_printed.yaml"
+DELAY = 1  # the noisy case's unmodeled delay, samples
+WARMUP = 50  # W: samples for the closed-loop transient to decay below 1e-3 with the design pole 0.85 (0.85^43)
+FORGETTING = (0.99, 0.998)  # λ: memory 1/(1-λ) = 10 s, and 50 s (close to the reference period, 60 s)
+ND_WEIGHTS = (1e-3, 1e-2, 1.0)
+ORDER_THETA_MAX = 1.0  # orderings are required for θ* ≤ this
+EQUAL_RTOL = 0.02  # "Multi-AMC equal to AMC at θ* = 2.0": within 2 % of AMC's RMS
+FASTER_AT_LEAST = 4  # of the 6 θ* ≤ 1.0, in each case and seed
+
+CRITERION = f"""\
+A variant is **eligible** when all of these hold (each over both cases, ideal and noisy, and both seeds):
+
+1. its bank passes every check of `scripts/verify_bank.py` with the {DELAY}-sample delay **and** without it
+   (Ω_i ⊂ Θ_i, cover, C2, Schur R_i);
+2. no run of any scheme diverges;
+3. for every θ* ≤ {ORDER_THETA_MAX:g}: Multi-AMC's mean RMS is below AMC's and below APPC's;
+4. at θ* = 2.0: Multi-AMC's mean RMS equals AMC's within {100 * EQUAL_RTOL:g} %;
+5. Multi-AMC's mean convergence time is below AMC's for at least {FASTER_AT_LEAST} of the 6 θ* ≤ {ORDER_THETA_MAX:g}.
+
+Among the eligible variants the one with the **fewest departures from the printed choices** wins; a tie goes to
+the smaller mean, over θ* ≤ {ORDER_THETA_MAX:g} and the seeds, of Multi-AMC's RMS / AMC's RMS in the noisy case.
+If no variant is eligible, the winner is chosen among those meeting 1 and 2 by the largest number of
+(case, seed, θ*) cells meeting 3 and 4, then the fewest departures, then the same RMS ratio, and the report
+says that the criterion was not met.
+
+Departures are counted against the paper's Section 6 (`config/paper_as_printed.yaml`), one per knob that differs:
+bank design (printed coefficients; every variant here designs by pole placement, as SPEC §1.2 requires),
+design pole (≠ 0.85, the printed Λp root the default's A* uses), subsets Ω_i, Λp gain, n_d weight,
+ideal-case signal ((14) printed), noisy-case signal ((15) printed), dead zone (none printed)."""
+
+
+@dataclass
+class Variant:
+    """A named set of edits to the base YAML; ``subsets='delayed'`` replaces the Ω_i by the verifier's proposal."""
+
+    name: str
+    what: str
+    edits: dict = field(default_factory=dict)  # (section, dotted field) -> value
+    subsets: str | None = None
+    dead_zone: str | None = None  # 'floor' | 'bound': computed from the noise (see noise_bound)
+
+
+def _noisy(signal, **extra):
+    edits = {("/**", "cases.noisy.signal"): signal}
+    edits.update({("supervisor", k.replace("__", ".")): v for k, v in extra.items()})
+    return edits
+
+
+SIGNAL_VARIANTS = [
+    ("sum", "noisy case switches on (14)", _noisy("sum")),
+    (f"warmup-{WARMUP}", f"noisy case: (15) with a warm-up W = {WARMUP}", _noisy("max_average_warmup", switching__warmup=WARMUP)),
+] + [(f"forget-{lam:g}", f"noisy case: forgetting cost, λ = {lam:g}", _noisy("forgetting", switching__forgetting=lam))
+     for lam in FORGETTING]
+
+VARIANTS = (
+    [Variant("default", "config/two_cart.yaml as it is"),
+     Variant("pole-0.9", "bank designed at A* = (z - 0.9)^7, printed subsets", {("/**", "bank.pole"): 0.9})]
+    + [Variant(n, w, e) for n, w, e in SIGNAL_VARIANTS]
+    + [Variant(f"nd-{w:g}", f"n_d weight w = {w:g} in m_s²", {("supervisor", "estimator.nd_weight"): w}) for w in ND_WEIGHTS]
+    + [Variant("deadzone-floor", "dead zone g0 = noise floor of the smallest θ in Ω", dead_zone="floor"),
+       Variant("deadzone-bound", "dead zone g0 = noise bound over Ω", dead_zone="bound")]
+    + [Variant("delayed", f"subsets proposed inside the {DELAY}-delay intervals", subsets="delayed")]
+    + [Variant(f"delayed+{n}", f"delayed subsets; {w}", e, subsets="delayed") for n, w, e in SIGNAL_VARIANTS]
+    + [Variant(f"delayed+nd-{w:g}", f"delayed subsets; n_d weight {w:g}", {("supervisor", "estimator.nd_weight"): w},
+               subsets="delayed") for w in ND_WEIGHTS[:2]]
+    + [Variant("delayed+deadzone-floor", "delayed subsets; dead zone at the noise floor", subsets="delayed", dead_zone="floor"),
+       Variant("delayed+deadzone-bound", "delayed subsets; dead zone at the noise bound", subsets="delayed", dead_zone="bound"),
+       Variant("pole-0.9+delayed", "pole 0.9 and its delayed subsets", {("/**", "bank.pole"): 0.9}, subsets="delayed")]
+    + [Variant(f"pole-0.9+delayed+{n}", f"pole 0.9, its delayed subsets; {w}", {("/**", "bank.pole"): 0.9, **e},
+               subsets="delayed") for n, w, e in SIGNAL_VARIANTS[1:3]]
+)
+
+
+def set_field(doc: dict, section: str, dotted: str, value) -> None:
+    node = doc.setdefault(section, {}).setdefault("ros__parameters", {})
+    *parents, leaf = dotted.split(".")
+    for part in parents:
+        node = node.setdefault(part, {})
+    node[leaf] = value
+
+
+def noise_bound(config, theta: float) -> float:
+    """Bound on |ζ - θ*φ| from the clipped input noise alone: θ* ‖N_U/Λp‖₁ · clip·σ (noisy case)."""
+    from scipy.signal import lfilter
+    lam = np.asarray(config.estimator.filter_poly, dtype=float)
+    num = np.trim_zeros(np.asarray(config.family.n_unknown, dtype=float), "f")
+    num = np.concatenate([np.zeros(len(lam) - len(num)), num])  # N_U/Λp, both in descending powers
+    impulse = np.zeros(4000)
+    impulse[0] = 1.0
+    h = lfilter(num, lam, impulse)
+    case = config.cases["noisy"]
+    return float(theta * np.abs(h).sum() * case.noise_clip_sigma * np.sqrt(case.noise_variance))
+
+
+def build(base_text: str, variant: Variant):
+    """(config, yaml document, notes) of a variant."""
+    from multiamc_core.config import parse_config
+    from multiamc_core.verification import propose_robust_subsets
+    doc = yaml.safe_load(base_text)
+    for (section, name), value in variant.edits.items():
+        set_field(doc, section, name, value)
+    notes = []
+    config = parse_config(yaml.safe_dump(doc, allow_unicode=True), variant.name)
+    if variant.dead_zone:
+        omega = config.plant.omega
+        g0 = noise_bound(config, omega[0] if variant.dead_zone == "floor" else omega[1])
+        g0 = float(f"{g0:.3g}")
+        set_field(doc, "supervisor", "estimator.dead_zone", g0)
+        notes.append(f"g0 = {g0:g}")
+    if variant.subsets == "delayed":
+        proposal = propose_robust_subsets(config, DELAY)
+        set_field(doc, "/**", "subsets.lower", [round(float(v), 4) for v in proposal.lower])
+        set_field(doc, "/**", "subsets.upper", [round(float(v), 4) for v in proposal.upper])
+        notes.append(f"margin {proposal.margin:g}")
+    config = parse_config(yaml.safe_dump(doc, allow_unicode=True), variant.name)
+    return config, doc, notes
+
+
+def departures(config, printed) -> list[str]:
+    """Knobs where ``config`` differs from the paper's Section 6 (see CRITERION)."""
+    out = []
+    if config.bank_design != printed.bank_design:
+        out.append("bank design")
+    pole = (config.raw.get("/**", {}).get("bank", {}) or {}).get("pole")
+    if pole is not None and abs(pole - 0.85) > 1e-12:
+        out.append("design pole")
+    if not (np.array_equal(config.lower, printed.lower) and np.array_equal(config.upper, printed.upper)):
+        out.append("subsets")
+    if not np.allclose(config.estimator.filter_poly, printed.estimator.filter_poly, rtol=1e-9):
+        out.append("Λp gain")
+    if config.estimator.nd_weight != printed.estimator.nd_weight:
+        out.append("n_d weight")
+    for case in ("ideal", "noisy"):
+        if config.cases[case].signal != printed.cases[case].signal:
+            out.append(f"{case} signal")
+    if config.estimator.dead_zone != printed.estimator.dead_zone:
+        out.append("dead zone")
+    return out
+
+
+@dataclass
+class Result:
+    variant: Variant
+    notes: list
+    departures: list
+    checks: dict  # delay -> BankReport
+    rows: dict  # (seed, case, theta, scheme) -> Row
+    seeds: list
+    thetas: list
+    wall: float
+
+    def verified(self) -> bool:
+        return all(r.ok for r in self.checks.values())
+
+    def diverged(self, case=None) -> int:
+        return sum(r.diverged for (s, c, t, sc), r in self.rows.items() if case in (None, c))
+
+    def ordering_cells(self, case):
+        """[(seed, θ*, ok)] of criterion 3 (θ* ≤ 1) and 4 (θ* = 2)."""
+        cells = []
+        for s in self.seeds:
+            for t in self.thetas:
+                m, a, p = (self.rows[s, case, t, sc] for sc in ("multi-amc", "amc", "appc"))
+                if None in (m.rms, a.rms, p.rms):
+                    ok = False
+                elif t <= ORDER_THETA_MAX:
+                    ok = m.rms < a.rms and m.rms < p.rms
+                elif abs(t - 2.0) < 1e-9:
+                    ok = abs(m.rms - a.rms) <= EQUAL_RTOL * a.rms
+                else:
+                    continue
+                cells.append((s, t, ok))
+        return cells
+
+    def faster(self, case, seed) -> int:
+        n = 0
+        for t in self.thetas:
+            if t <= ORDER_THETA_MAX:
+                m, a = self.rows[seed, case, t, "multi-amc"], self.rows[seed, case, t, "amc"]
+                n += m.convergence_s is not None and a.convergence_s is not None and m.convergence_s < a.convergence_s
+        return n
+
+    def eligible(self) -> bool:
+        return (self.verified() and self.diverged() == 0
+                and all(ok for c in ("ideal", "noisy") for _, _, ok in self.ordering_cells(c))
+                and all(self.faster(c, s) >= FASTER_AT_LEAST for c in ("ideal", "noisy") for s in self.seeds))
+
+    def noisy_ratio(self) -> float:
+        ratios = [self.rows[s, "noisy", t, "multi-amc"].rms / self.rows[s, "noisy", t, "amc"].rms
+                  for s in self.seeds for t in self.thetas if t <= ORDER_THETA_MAX
+                  and self.rows[s, "noisy", t, "multi-amc"].rms is not None and self.rows[s, "noisy", t, "amc"].rms]
+        return float(np.mean(ratios)) if ratios else float("inf")
+
+    def mean(self, case, theta, scheme, key):
+        vals = [getattr(self.rows[s, case, theta, scheme], key) for s in self.seeds]
+        vals = [v for v in vals if v is not None]
+        return float(np.mean(vals)) if vals else None
+
+
+def choose(results: list[Result]) -> tuple[Result, bool]:
+    """The winner by CRITERION, and whether it is eligible."""
+    eligible = [r for r in results if r.eligible()]
+    if eligible:
+        return min(eligible, key=lambda r: (len(r.departures), r.noisy_ratio())), True
+    sound = [r for r in results if r.verified() and r.diverged() == 0] or results
+    cells = lambda r: sum(ok for c in ("ideal", "noisy") for _, _, ok in r.ordering_cells(c))
+    return min(sound, key=lambda r: (-cells(r), len(r.departures), r.noisy_ratio())), False
+
+
+def run_variant(base_text, variant, printed, runs, seeds, thetas) -> Result:
+    from multiamc_core.montecarlo import monte_carlo
+    from multiamc_core.verification import verify_bank
+    config, _, notes = build(base_text, variant)
+    checks = {d: verify_bank(config, delay=d) for d in (0, DELAY)}
+    rows, wall = {}, 0.0
+    for seed in seeds:
+        out, w = monte_carlo(config, ["ideal", "noisy"], thetas, runs, seed)
+        wall += w
+        for r in out:
+            rows[seed, r.case, r.theta, r.scheme] = r
+    return Result(variant, notes, departures(config, printed), checks, rows, list(seeds), list(thetas), wall)
+
+
+def _f(v, d=3):
+    return "-" if v is None else f"{v:.{d}f}"
+
+
+def summary_table(results, winner) -> list[str]:
+    lines = ["| variant | what | departures | C2 d=0 (worst root) | C2 d=1 (worst root) | verify d=1 | diverged (ideal/noisy) "
+             "| orderings ideal | orderings noisy | faster conv. ideal | faster conv. noisy | eligible |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        c0, c1 = r.checks[0], r.checks[DELAY]
+        cell = lambda c: f"{sum(ok for *_, ok in r.ordering_cells(c))}/{len(r.ordering_cells(c))}"
+        fast = lambda c: "/".join(str(r.faster(c, s)) for s in r.seeds)
+        name = f"**{r.variant.name}**" if r is winner else r.variant.name
+        what = r.variant.what + (f" ({', '.join(r.notes)})" if r.notes else "")
+        lines.append(
+            f"| {name} | {what} | {len(r.departures)} | {'holds' if c0.c2_holds else 'FAILS'} ({c0.c2_worst_root:.4f}) "
+            f"| {'holds' if c1.c2_holds else 'FAILS'} ({c1.c2_worst_root:.4f}) | {'pass' if c1.ok and c0.ok else 'FAIL'} "
+            f"| {r.diverged('ideal')}/{r.diverged('noisy')} | {cell('ideal')} | {cell('noisy')} | {fast('ideal')} "
+            f"| {fast('noisy')} | {'yes' if r.eligible() else 'no'} |")
+    return lines
+
+
+def detail_table(r: Result, case: str) -> list[str]:
+    from multiamc_core.paper import paper_value
+    lines = [f"| θ* | Multi-AMC RMS | AMC RMS | APPC RMS | paper M/A/P | order (per seed) | conv. Multi-AMC s | conv. AMC s "
+             f"| paper conv. M/A | switches |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for t in r.thetas:
+        m = [r.mean(case, t, sc, "rms") for sc in ("multi-amc", "amc", "appc")]
+        paper = [paper_value(case, t, sc) for sc in ("multi-amc", "amc", "appc")]
+        marks = []
+        for s in r.seeds:
+            ok = [o for ss, tt, o in r.ordering_cells(case) if ss == s and tt == t]
+            marks.append("-" if not ok else ("ok" if ok[0] else "MISS"))
+        lines.append(
+            f"| {t:g} | {_f(m[0])} | {_f(m[1])} | {_f(m[2])} | {'/'.join(_f(p[0]) for p in paper)} | {' '.join(marks)} "
+            f"| {_f(r.mean(case, t, 'multi-amc', 'convergence_s'), 1)} | {_f(r.mean(case, t, 'amc', 'convergence_s'), 1)} "
+            f"| {_f(paper[0][1], 1)}/{_f(paper[1][1], 1)} | {_f(r.mean(case, t, 'multi-amc', 'switches'), 1)} |")
+    return lines
+
+
+def write_report(path, results, winner, eligible, args, command, wall):
+    from multiamc_core.paper import paper_value
+    by_name = {r.variant.name: r for r in results}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    out = [
+        "# Ablation: making the noisy case work",
+        "",
+        f"Command: `{command}`  ",
+        f"Date: {_dt.date.today().isoformat()}; commit {commit or '?'} (before this file); {wall:.0f} s wall; "
+        f"{args.runs} runs per θ*, θ* = {', '.join(f'{t:g}' for t in args.thetas)}, seeds {', '.join(map(str, args.seeds))}; "
+        "numbers are means over the seeds (each seed's mean is over its runs that did not diverge).",
+        "",
+        "## Choice criterion (fixed in scripts/ablation.py before the results were looked at)",
+        "",
+        CRITERION,
+        "",
+        "## Variants",
+        "",
+        "Orderings: (case, seed, θ*) cells meeting criteria 3 (θ* ≤ 1) and 4 (θ* = 2). Faster conv.: θ* ≤ 1 where "
+        "Multi-AMC's convergence time is below AMC's, per seed. Departures are listed per variant below.",
+        "",
+        *summary_table(results, winner),
+        "",
+        f"**Chosen: {winner.variant.name}** — " + (
+            "meets every criterion; fewest departures among the eligible variants."
+            if eligible else "NO variant meets every criterion; chosen by the fallback rule."),
+        f"Eligible variants: {', '.join(r.variant.name for r in results if r.eligible()) or 'none'}.",
+        "",
+        "Departures per variant: " + "; ".join(f"{r.variant.name}: {', '.join(r.departures)}" for r in results) + ".",
+        "",
+    ]
+    for r in [winner] + [by_name["default"]] * (winner.variant.name != "default"):
+        for case in ("ideal", "noisy"):
+            out += [f"### {r.variant.name}: {case} case", "", *detail_table(r, case), ""]
+    out += ["## All variants, noisy case (mean RMS Multi-AMC / AMC / APPC; conv. s Multi-AMC / AMC)", "",
+            "| variant | " + " | ".join(f"θ*={t:g}" for t in args.thetas) + " |",
+            "|---|" + "---|" * len(args.thetas)]
+    for r in results:
+        cells = []
+        for t in args.thetas:
+            m, a, p = (r.mean("noisy", t, sc, "rms") for sc in ("multi-amc", "amc", "appc"))
+            cm, ca = (r.mean("noisy", t, sc, "convergence_s") for sc in ("multi-amc", "amc"))
+            cells.append(f"{_f(m)} / {_f(a)} / {_f(p)}; {_f(cm, 1)} / {_f(ca, 1)}")
+        out.append(f"| {r.variant.name} | " + " | ".join(cells) + " |")
+    out += ["", "## All variants, ideal case (mean RMS Multi-AMC / AMC / APPC; conv. s Multi-AMC / AMC)", "",
+            "| variant | " + " | ".join(f"θ*={t:g}" for t in args.thetas) + " |",
+            "|---|" + "---|" * len(args.thetas)]
+    for r in results:
+        cells = []
+        for t in args.thetas:
+            m, a, p = (r.mean("ideal", t, sc, "rms") for sc in ("multi-amc", "amc", "appc"))
+            cm, ca = (r.mean("ideal", t, sc, "convergence_s") for sc in ("multi-amc", "amc"))
+            cells.append(f"{_f(m)} / {_f(a)} / {_f(p)}; {_f(cm, 1)} / {_f(ca, 1)}")
+        out.append(f"| {r.variant.name} | " + " | ".join(cells) + " |")
+    out.append("")
+    path.write_text("\n".join(out))
+
+
+def main(argv=None) -> int:
+    from multiamc_core.paper import PAPER_THETAS
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default=str(_cli.DEFAULT_CONFIG), help="base scenario YAML (default: %(default)s)")
+    parser.add_argument("--runs", type=int, default=20, help="runs per θ* (default 20)")
+    parser.add_argument("--seeds", type=lambda s: [int(v) for v in s.split(",")], default=[0, 1],
+                        help="comma-separated seeds (default 0,1)")
+    parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names (default: all)")
+    parser.add_argument("--output", default=str(ROOT / "results" / "ablation.md"), help="report (default: %(default)s)")
+    parser.add_argument("--list", action="store_true", help="list the variants and exit")
+    args = parser.parse_args(argv)
+    args.thetas = list(PAPER_THETAS)
+    if args.list:
+        for v in VARIANTS:
+            print(f"{v.name:28} {v.what}")
+        return 0
+    if args.runs < 1 or any(s < 0 for s in args.seeds):
+        _cli.fail("--runs must be >= 1 and seeds >= 0")
+    variants = VARIANTS
+    if args.variants:
+        names = [n.strip() for n in args.variants.split(",")]
+        unknown = [n for n in names if n not in {v.name for v in VARIANTS}]
+        if unknown:
+            _cli.fail(f"--variants: unknown {', '.join(unknown)} (see --list)")
+        variants = [v for v in VARIANTS if v.name in names]
+    from pathlib import Path
+    base_text = Path(args.config).read_text()
+    printed = _cli.load_config_or_exit(PRINTED_CONFIG)
+    start = time.perf_counter()
+    results = []
+    for v in variants:
+        r = run_variant(base_text, v, printed, args.runs, args.seeds, args.thetas)
+        results.append(r)
+        print(f"{v.name:28} {r.wall:6.1f} s  verify {'pass' if r.verified() else 'FAIL'}  diverged {r.diverged()}  "
+              f"eligible {'yes' if r.eligible() else 'no'}", file=sys.stderr)
+    winner, eligible = choose(results)
+    command = " ".join([".venv/bin/python", "scripts/ablation.py", *(argv if argv is not None else sys.argv[1:])])
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    write_report(output, results, winner, eligible, args, command, time.perf_counter() - start)
+    print(f"chosen: {winner.variant.name} ({'meets the criterion' if eligible else 'criterion NOT met'}); "
+          f"report written to {output}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,6 +1,6 @@
 """(c) check_complete names the topic and the first bad step."""
 import pytest
-from conftest import short_trajectories, write_run
+from bag_recording import short_trajectories, write_run
 
 from multiamc_bag import BagError, check_complete, read_bag
 

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import NAMESPACE, SCHEMES, diagnostics_row, scenario
+from bag_recording import NAMESPACE, SCHEMES, diagnostics_row, scenario
 
 from multiamc_bag import BagRecorder, read_bag, run_metrics
 from multiamc_bag.storage import SCENARIO_FILE

@@ -14,8 +14,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 INSTALL = ROOT / "ros2_ws" / "install"
 NODES = (("supervisor", "multiamc_supervisor", "supervisor_node"),
@@ -87,16 +85,19 @@ class Graph:
         Folder for logs and the plant's report.
     domain_id : int, optional
         ROS_DOMAIN_ID for the nodes and the recorder (set in this process's environment).
+    record : bool
+        Write every received message to the rosbag2 bag ``out/bag`` (MCAP).
     """
 
     def __init__(self, config, overrides: dict, mode: str, namespace: str, out: Path,
-                 domain_id: int | None = None, on_sample=None):
+                 domain_id: int | None = None, record: bool = True):
         self.config, self.overrides, self.mode = config, overrides, mode
-        self.namespace, self.out = namespace, Path(out)
+        self.namespace, self.out = "/" + namespace.strip("/"), Path(out)
         self.env = dict(workspace_environment(), PYTHONUNBUFFERED="1")
         if domain_id is not None:  # the nodes and this process's recorder
             self.env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-        self.on_sample = on_sample
+        self.record = record
+        self.bag = None
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
 
@@ -130,8 +131,8 @@ class Graph:
         def callback(value):
             if topic == "y" and recording.first_y_at is None:
                 recording.first_y_at = time.perf_counter()
-            if self.on_sample is not None:
-                self.on_sample(topic, len(store), value)
+            if self.bag is not None:
+                self.bag.write(topic, len(store), value)
             store.append(value)
         return callback
 
@@ -142,6 +143,8 @@ class Graph:
         started = time.perf_counter()
         steps = self.config.steps
         limit = timeout_s or (60.0 + (steps * self.config.sample_time * 1.5 if self.mode == "realtime" else steps * 0.05))
+        if self.record:
+            self.bag = self._open_bag()
         node = self._recorder(recording)
         try:
             for name, package, executable in NODES:
@@ -155,11 +158,30 @@ class Graph:
         finally:
             codes = self.stop()
             node.close()
+            if self.bag is not None:
+                self.bag.close()
         wall = time.perf_counter() - started
         report_path = self.out / "plant_report.json"
         report = json.loads(report_path.read_text()) if report_path.exists() else {}
         startup = (recording.first_y_at - started) if recording.first_y_at else float("nan")
         return GraphResult(recording, report, startup, wall, codes)
+
+    @property
+    def bag_path(self) -> Path:
+        return self.out / "bag"
+
+    def scenario(self) -> dict:
+        """What the bag stores about the run."""
+        c = self.config
+        return {"scheme": c.scheme, "theta": c.theta, "case": c.case, "seed": c.seed, "steps": c.steps,
+                "mode": self.mode, "config": c.source, "overrides": {k: str(v) for k, v in self.overrides.items()}}
+
+    def _open_bag(self):
+        from multiamc_bag import BagRecorder
+        try:
+            return BagRecorder(self.bag_path, self.namespace, self.config.sample_time, self.scenario(), qos_depth=1000)
+        except FileExistsError:
+            raise GraphError(f"{self.bag_path} already exists: choose another --out") from None
 
     def _wait_for_plant(self, node, deadline: float) -> None:
         plant = self.procs["plant"]
@@ -205,19 +227,3 @@ class Graph:
         path = self.logs.get(name)
         text = path.read_text().strip().splitlines() if path and path.exists() else []
         return " | ".join(text[-lines:]) or "(no output)"
-
-
-def trajectories_from(recording: Recording, config):
-    """The recording as a one-run :class:`multiamc_core.simulation.Trajectories`."""
-    from multiamc_core.simulation import Trajectories
-    k = config.steps
-    values = recording.values
-    y = np.array(values["y"][:k])[None]
-    diag = np.array(values["diagnostics"][:k])
-    mixing = "beta" in values
-    return Trajectories(
-        scheme=config.scheme, sample_time=config.sample_time, y=y, y_ref=np.array(values["y_ref"][:k])[None],
-        u=np.array(values["u"][:k])[None], theta_sigma=np.array(values["theta_sigma"][:k])[None],
-        sigma=diag[:, 1].astype(int)[None] - 1 if mixing else None,
-        beta=np.array(values["beta"][:k])[None] if mixing else None,
-        diverged=np.array([not np.all(np.abs(y) <= 1e6)]))

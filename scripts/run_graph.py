@@ -10,8 +10,8 @@ OUT/summary.json. Exit status 0 on success, 1 if a node failed.
 from __future__ import annotations
 
 import json
+import signal
 import sys
-import time
 from pathlib import Path
 
 import _cli
@@ -32,31 +32,31 @@ def summary_of(config, result, metrics: dict, mode: str, namespace: str) -> dict
     }
 
 
-def main(argv=None) -> int:
-    parser = scenario_parser(__doc__)
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")
-    parser.add_argument("--namespace", default="/multiamc", help="ROS 2 namespace of the graph (default: %(default)s)")
-    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
-    parser.add_argument("--out", type=Path, help="output folder (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>)")
-    args = parser.parse_args(argv)
-    overrides = scenario_overrides(args)
-    config = _cli.load_config_or_exit(args.config, overrides)
-    _cli.require_verified_bank(config, args.accept_failed_checks)
-    out = args.out or _cli.ROOT / "runs" / f"{config.scheme}_{config.case}_theta{config.theta:g}_seed{config.seed}"
-    from orchestrator import Graph, GraphError, trajectories_from
-    from simulate import run_metrics
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM takes the same path as Ctrl-C: nodes stopped, bag closed
+
+
+def run_one(config, overrides, args, out: Path) -> dict:
+    """Run the graph once into ``out``; print and return its summary (metrics from the bag)."""
+    from orchestrator import Graph, GraphError
+    from multiamc_bag import read_bag, run_metrics
     graph = Graph(config, overrides, args.mode, args.namespace, out, args.domain_id)
     print(f"graph: {config.scheme}, θ* = {config.theta:g}, {config.case}, seed {config.seed}, "
-          f"{config.steps} steps, {args.mode}, namespace {args.namespace}", file=sys.stderr)
+          f"{config.steps} steps, {args.mode}, namespace {graph.namespace}", file=sys.stderr)
     try:
         result = graph.run()
     except GraphError as exc:
-        _cli.fail(f"{exc} (logs in {out / 'logs'})", code=1)
+        _cli.fail(f"{exc} (logs in {out / 'logs'}; bag so far in {graph.bag_path})", code=1)
     except KeyboardInterrupt:
         graph.stop()
-        _cli.fail("interrupted; every node was stopped", code=130)
-    metrics = run_metrics(trajectories_from(result.recording, config))
-    summary = summary_of(config, result, metrics, args.mode, args.namespace)
+        _cli.fail(f"interrupted; every node was stopped and the bag closed ({graph.bag_path})", code=130)
+    run = read_bag(graph.bag_path)
+    metrics = run_metrics(run)
+    summary = summary_of(config, result, metrics, args.mode, graph.namespace)
+    summary["bag"] = str(graph.bag_path)
+    if not args.no_figures:
+        from multiamc_bag.figures import plot_runs
+        summary["figures"] = [str(p) for p in plot_runs([run], out / "figures")]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print(format_metrics(config, metrics))
     lat = summary["latency_ms"] or {}
@@ -64,7 +64,43 @@ def main(argv=None) -> int:
     if lat.get("p50") is not None:
         print(f"  y(k)→u(k) latency p50 / p99 / max  : {lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms")
     print(f"  start-up to first step, wall time  : {result.startup_s:.2f} s, {result.wall_s:.2f} s")
-    print(f"results in {out}")
+    print(f"bag: {graph.bag_path}")
+    if summary.get("figures"):
+        print(f"figures: {out / 'figures'}")
+    print(f"summary: {out / 'summary.json'}")
+    return summary
+
+
+def main(argv=None) -> int:
+    parser = scenario_parser(__doc__)
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")
+    parser.add_argument("--namespace", default="/multiamc", help="ROS 2 namespace of the graph (default: %(default)s)")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
+    parser.add_argument("--out", type=Path, help="output folder (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>)")
+    parser.add_argument("--compare", action="store_true",
+                        help="run Multi-AMC, AMC and APPC on the scenario and overlay them (OUT/<scheme>/, OUT/figures/)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    args = parser.parse_args(argv)
+    overrides = scenario_overrides(args)
+    config = _cli.load_config_or_exit(args.config, overrides)
+    _cli.require_verified_bank(config, args.accept_failed_checks)
+    signal.signal(signal.SIGTERM, _interrupt)
+    name = "compare" if args.compare else config.scheme
+    out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{config.theta:g}_seed{config.seed}"
+    if not args.compare:
+        run_one(config, overrides, args, out)
+        return 0
+    from multiamc_bag import read_bag
+    from multiamc_bag.figures import plot_runs
+    runs = []
+    for scheme in ("multi-amc", "amc", "appc"):
+        scheme_overrides = dict(overrides, **{"scenario.scheme": scheme})
+        scheme_config = _cli.load_config_or_exit(args.config, scheme_overrides)
+        summary = run_one(scheme_config, scheme_overrides, args, out / scheme)
+        runs.append(read_bag(summary["bag"]))
+        print()
+    figures = plot_runs(runs, out / "figures")
+    print(f"comparison figures ({len(figures)}): {out / 'figures'}")
     return 0
 
 

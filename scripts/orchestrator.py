@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,6 +69,8 @@ class GraphResult:
     startup_s: float
     wall_s: float
     exit_codes: dict[str, int]
+    node_reports: dict[str, dict] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)  # nodes that died during a real-time run
 
 
 class Graph:
@@ -87,16 +90,25 @@ class Graph:
         ROS_DOMAIN_ID for the nodes and the recorder (set in this process's environment).
     record : bool
         Write every received message to the rosbag2 bag ``out/bag`` (MCAP).
+    node_parameters : dict, optional
+        Process parameters (multiamc_transport.runtime.RUNTIME_PARAMETERS) by node name, '*' for all.
+    nodes : tuple of str
+        The nodes to start (default all; fewer, e.g. to run one from elsewhere).
     """
 
     def __init__(self, config, overrides: dict, mode: str, namespace: str, out: Path,
-                 domain_id: int | None = None, record: bool = True):
+                 domain_id: int | None = None, record: bool = True, node_parameters: dict | None = None,
+                 nodes: tuple[str, ...] = tuple(n for n, _, _ in NODES)):
         self.config, self.overrides, self.mode = config, overrides, mode
         self.namespace, self.out = "/" + namespace.strip("/"), Path(out)
         self.env = dict(workspace_environment(), PYTHONUNBUFFERED="1")
         if domain_id is not None:  # the nodes and this process's recorder
             self.env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"] = str(domain_id)
         self.record = record
+        self.node_parameters = node_parameters or {}
+        self.nodes = nodes
+        self.failures: list[str] = []
+        self.dead: set[str] = set()
         self.bag = None
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
@@ -106,9 +118,14 @@ class Graph:
                 "-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}", "-p", "with_recorder:=true"]
         for name, value in self.overrides.items():
             args += ["-p", f"{name}:={value}"]
-        if package == "multiamc_plant":
-            args += ["-p", f"report_path:={self.out / 'plant_report.json'}"]
+        args += ["-p", f"report_path:={self.report_path(package)}"]
+        node = package.removeprefix("multiamc_")
+        for name, value in {**self.node_parameters.get("*", {}), **self.node_parameters.get(node, {})}.items():
+            args += ["-p", f"{name}:={value}"]
         return args
+
+    def report_path(self, package: str) -> Path:
+        return self.out / f"{package.removeprefix('multiamc_')}_report.json"
 
     def _recorder(self, recording: Recording):
         from multiamc_transport import CLOCK, FLOAT64, FLOAT64_ARRAY
@@ -139,7 +156,7 @@ class Graph:
     def run(self, timeout_s: float | None = None) -> GraphResult:
         """Start the nodes, run to the end of the scenario, stop them; raise GraphError on failure."""
         self.out.mkdir(parents=True, exist_ok=True)
-        recording = Recording()
+        recording = self._live_recording = Recording()
         started = time.perf_counter()
         steps = self.config.steps
         limit = timeout_s or (60.0 + (steps * self.config.sample_time * 1.5 if self.mode == "realtime" else steps * 0.05))
@@ -148,12 +165,14 @@ class Graph:
         node = self._recorder(recording)
         try:
             for name, package, executable in NODES:
+                if name not in self.nodes:
+                    continue
                 self.logs[name] = self.out / "logs" / f"{name}.log"
                 self.logs[name].parent.mkdir(exist_ok=True)
                 with open(self.logs[name], "w") as log:
                     self.procs[name] = subprocess.Popen(self._command(package, executable), stdout=log,
                                                         stderr=subprocess.STDOUT, env=self.env)
-            self._wait_for_plant(node, started + limit)
+            self._wait_for_plant(node, recording, started + limit)
             self._drain(node, recording, steps)
         finally:
             codes = self.stop()
@@ -161,10 +180,12 @@ class Graph:
             if self.bag is not None:
                 self.bag.close()
         wall = time.perf_counter() - started
-        report_path = self.out / "plant_report.json"
-        report = json.loads(report_path.read_text()) if report_path.exists() else {}
+        reports = {}
+        for name, package, _ in NODES:
+            path = self.report_path(package)
+            reports[name] = json.loads(path.read_text()) if path.exists() else {}
         startup = (recording.first_y_at - started) if recording.first_y_at else float("nan")
-        return GraphResult(recording, report, startup, wall, codes)
+        return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures))
 
     @property
     def bag_path(self) -> Path:
@@ -183,27 +204,41 @@ class Graph:
         except FileExistsError:
             raise GraphError(f"{self.bag_path} already exists: choose another --out") from None
 
-    def _wait_for_plant(self, node, deadline: float) -> None:
+    def _wait_for_plant(self, node, recording: Recording, deadline: float) -> None:
+        """Record until the plant has run every step.
+
+        A node that dies stops a lock-step run at once. In real-time mode the
+        loop goes on without it (the plant holds u, the controller holds β);
+        the death is reported in ``failures`` and the run counts as failed.
+        """
         plant = self.procs["plant"]
         while plant.poll() is None:
             node.spin_once(0.05)
             for name, proc in self.procs.items():
-                if name != "plant" and proc.poll() is not None:
-                    raise GraphError(f"node {name} exited with code {proc.returncode} during the run: "
-                                     f"{self.log_tail(name)}")
+                if name == "plant" or proc.poll() is None or name in self.dead:
+                    continue
+                self.dead.add(name)
+                steps = recording.count("y")
+                when = f"during the run at step {steps}" if steps else "during start-up"
+                message = f"node {name} exited with code {proc.returncode} {when}: {self.log_tail(name)}"
+                if self.mode == "lockstep":
+                    raise GraphError(message)
+                print(f"orchestrator: {message}; the loop goes on without it", file=sys.stderr, flush=True)
+                self.failures.append(message)
             if time.perf_counter() > deadline:
                 raise GraphError("the run did not finish in time")
         if plant.returncode != 0:
-            raise GraphError(f"node plant exited with code {plant.returncode}: {self.log_tail('plant')}")
+            when = "during the run" if recording.count("y") else "during start-up"
+            raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
 
     def _drain(self, node, recording: Recording, steps: int) -> None:
         """Receive what is still in flight until every loop topic has all its steps."""
         topics = [t for t in recording.values if t not in ("y_history", "/clock")]
-        deadline = time.perf_counter() + STOP_GRACE_S
+        deadline = time.perf_counter() + (0.5 if self.failures else STOP_GRACE_S)
         while any(recording.count(t) < steps for t in topics) and time.perf_counter() < deadline:
             node.spin_once(0.05)
         short = {t: recording.count(t) for t in topics if recording.count(t) < steps}
-        if short:
+        if short and not self.failures:
             raise GraphError(f"recording incomplete after the run: {short} of {steps} steps")
 
     def stop(self) -> dict[str, int]:

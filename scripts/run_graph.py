@@ -50,10 +50,12 @@ def run_one(config, overrides, args, out: Path) -> dict:
     except KeyboardInterrupt:
         graph.stop()
         _cli.fail(f"interrupted; every node was stopped and the bag closed ({graph.bag_path})", code=130)
-    run = read_bag(graph.bag_path)
+    run = read_bag(graph.bag_path, complete=not result.failures)
     metrics = run_metrics(run)
     summary = summary_of(config, result, metrics, args.mode, graph.namespace)
     summary["bag"] = str(graph.bag_path)
+    summary["rejected"] = {name: rep.get("rejected", {}) for name, rep in result.node_reports.items()}
+    summary["failures"] = result.failures
     if not args.no_figures:
         from multiamc_bag.figures import plot_runs
         summary["figures"] = [str(p) for p in plot_runs([run], out / "figures")]
@@ -67,7 +69,12 @@ def run_one(config, overrides, args, out: Path) -> dict:
     print(f"bag: {graph.bag_path}")
     if summary.get("figures"):
         print(f"figures: {out / 'figures'}")
+    rejected = {f"{n}/{t}": c for n, r in summary["rejected"].items() for t, c in r.items()}
+    if rejected:
+        print(f"  rejected inputs                    : {rejected}")
     print(f"summary: {out / 'summary.json'}")
+    for failure in result.failures:
+        print(f"FAILED: {failure}", file=sys.stderr)
     return summary
 
 
@@ -88,8 +95,7 @@ def main(argv=None) -> int:
     name = "compare" if args.compare else config.scheme
     out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{config.theta:g}_seed{config.seed}"
     if not args.compare:
-        run_one(config, overrides, args, out)
-        return 0
+        return 1 if run_one(config, overrides, args, out)["failures"] else 0
     from multiamc_bag import read_bag
     from multiamc_bag.figures import plot_runs
     runs = []
@@ -97,6 +103,8 @@ def main(argv=None) -> int:
         scheme_overrides = dict(overrides, **{"scenario.scheme": scheme})
         scheme_config = _cli.load_config_or_exit(args.config, scheme_overrides)
         summary = run_one(scheme_config, scheme_overrides, args, out / scheme)
+        if summary["failures"]:
+            _cli.fail(f"{scheme}: a node failed; no comparison drawn", code=1)
         runs.append(read_bag(summary["bag"]))
         print()
     figures = plot_runs(runs, out / "figures")

@@ -20,3 +20,4 @@ def workspace():
 @pytest.fixture(scope="session")
 def default_config_path():
     return ROOT / "config" / "two_cart.yaml"
+

@@ -1,21 +1,20 @@
 """The node graph as separate processes: equivalence with the in-process simulation, modes, stop."""
-import itertools
 import os
 
 import numpy as np
 import pytest
 
 from multiamc_core.config import load_config
+from domains import next_domain_id
 from multiamc_core.simulation import simulate
 
-_domain = itertools.count(os.getpid() % 50 + 100)
 
 
 def _run(workspace, config_path, tmp_path, mode="lockstep", **scenario):
     from orchestrator import Graph
     overrides = {f"scenario.{k}": v for k, v in scenario.items()}
     config = load_config(config_path, overrides)
-    graph = Graph(config, overrides, mode, "/equiv", tmp_path, domain_id=next(_domain))
+    graph = Graph(config, overrides, mode, "/equiv", tmp_path, domain_id=next_domain_id())
     return config, graph.run()
 
 
@@ -61,7 +60,7 @@ def test_the_demo_command_prints_a_summary(workspace, tmp_path):
     import sys
     from orchestrator import ROOT
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "5", "--out",
-                          str(tmp_path / "run"), "--domain-id", str(next(_domain))],
+                          str(tmp_path / "run"), "--domain-id", str(next_domain_id())],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "RMS of y - y_m" in out.stdout and "deadline misses" in out.stdout

@@ -1,5 +1,4 @@
 """Every orchestrated run leaves a complete MCAP bag; stops and crashes leave a readable one."""
-import itertools
 import os
 import signal
 import subprocess
@@ -11,17 +10,17 @@ from rosbags.highlevel import AnyReader
 
 from multiamc_bag import read_bag, recover, run_metrics
 from multiamc_core.config import load_config
+from domains import next_domain_id
 from multiamc_core.simulation import simulate
 from orchestrator import ROOT
 
-_domain = itertools.count(os.getpid() % 50 + 160)
 
 
 def test_bag_is_complete_and_its_metrics_equal_the_simulation(workspace, default_config_path, tmp_path):
     from orchestrator import Graph
     overrides = {"scenario.theta": 0.2, "scenario.case": "noisy", "scenario.seed": 2}
     config = load_config(default_config_path, overrides)
-    Graph(config, overrides, "lockstep", "/rec", tmp_path, domain_id=next(_domain)).run()
+    Graph(config, overrides, "lockstep", "/rec", tmp_path, domain_id=next_domain_id()).run()
     run = read_bag(tmp_path / "bag")  # raises unless every topic has exactly one sample per step
     for topic in ("y", "u", "y_ref", "theta_sigma", "beta", "diagnostics", "/clock"):
         assert len(run.sample_steps[topic]) == config.steps, topic
@@ -34,7 +33,7 @@ def test_bag_is_complete_and_its_metrics_equal_the_simulation(workspace, default
 
 def _start_run_graph(tmp_path, *extra):
     cmd = [sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--mode", "realtime", "--duration", "30",
-           "--no-figures", "--out", str(tmp_path / "run"), "--domain-id", str(next(_domain)), *extra]
+           "--no-figures", "--out", str(tmp_path / "run"), "--domain-id", str(next_domain_id()), *extra]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 

@@ -64,6 +64,12 @@ def build_controller(config: Config, scheme: str, batch: int):
     raise ValueError(f"unknown scheme {scheme!r}")
 
 
+def initial_command(config: Config, scheme: str):
+    """The supervisor's command at step 0 (no update yet): β(θ_i0(0)), or θ̂(0) for APPC."""
+    out = build_supervisor(config, scheme, [config.case]).held()
+    return float(out.theta_sigma[0]) if scheme == "appc" else tuple(out.beta[0])
+
+
 def command_of(controller, output: SupervisorOutput) -> np.ndarray:
     """The part of the supervisor's output that ``controller`` consumes (β or θσ)."""
     return output.beta if controller.command == "beta" else output.theta_sigma

@@ -58,6 +58,7 @@ class Supervisor:
         self.mixer = mixer
         self._k = 0
         self._runs = np.arange(estimators.theta.shape[0])
+        self._performance = np.zeros_like(estimators.theta)
 
     def reset(self, past_outputs) -> None:
         """Start a run from the plant's past outputs y(-1..-n), newest first."""
@@ -66,6 +67,7 @@ class Supervisor:
         if self.switch is not None:
             self.switch.reset()
         self._k = 0
+        self._performance[...] = 0.0
 
     def step(self, y, u_prev) -> SupervisorOutput:
         """Process y(k) (B,) and u(k-1) (B,)."""
@@ -79,6 +81,16 @@ class Supervisor:
         else:
             sigma = self.switch.update(performance).copy()
         self._k += 1
+        self._performance = performance.copy()
+        return self._output(sigma)
+
+    def held(self) -> SupervisorOutput:
+        """The output for a step whose update is skipped (a rejected input): the current state, unchanged."""
+        sigma = np.zeros(self._runs.size, dtype=int) if self.switch is None else self.switch.sigma.copy()
+        return self._output(sigma)
+
+    def _output(self, sigma) -> SupervisorOutput:
+        theta = self.estimators.theta
         theta_sigma = theta[self._runs, sigma]
         beta = None if self.mixer is None else self.mixer.weights(theta_sigma)
-        return SupervisorOutput(theta_sigma, sigma, beta, performance.copy(), theta.copy())
+        return SupervisorOutput(theta_sigma, sigma, beta, self._performance.copy(), theta.copy())

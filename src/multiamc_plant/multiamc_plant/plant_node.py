@@ -5,11 +5,10 @@ record y(-1..-n)) and, in lock-step mode, ``/clock``; subscribes to ``u``.
 Lock-step: step k+1 starts only when u(k) has arrived. Real-time: a wall-clock
 tick every Ts applies u(k-1) if it has arrived, else holds the last input and
 counts a deadline miss. The run report (misses, y(k)→u(k) latency) is written
-to ``report_path``.
+to ``report_path``. A non-finite u is rejected and the last input held.
 """
 from __future__ import annotations
 
-import json
 import time
 
 import numpy as np
@@ -17,7 +16,8 @@ import numpy as np
 from multiamc_core.config import load_config
 from multiamc_core.simulation import make_plant
 from multiamc_transport import CLOCK, FLOAT64, FLOAT64_ARRAY, create_node
-from multiamc_transport.runtime import RunFailure, graph_subscribers, run_node, wait_for_subscribers
+from multiamc_transport.runtime import (InputGuard, RunFailure, graph_subscribers, run_node, wait_for_subscribers,
+                                        write_report)
 
 
 class PlantNode:
@@ -35,6 +35,15 @@ class PlantNode:
         self.inputs: list[tuple[float, float]] = []  # (u(k), arrival time), k = index
         node.create_subscription(FLOAT64, "u", self._on_u, depth)
         self.sent_at: list[float] = []
+        self.guard = InputGuard("plant")
+        self.applied = 0.0  # the input last applied (held when u is late or rejected)
+
+    def _apply(self, k: int) -> None:
+        """Apply u(k) if it is usable, else hold the last input."""
+        value = self.inputs[k][0]
+        if self.guard.accept("u", k, value):
+            self.applied = value
+        self.plant.actuate(np.array([self.applied]))
 
     def _on_u(self, value: float) -> None:
         self.inputs.append((value, time.perf_counter()))
@@ -52,7 +61,7 @@ class PlantNode:
             self.pub_clock.publish(int(round(k * self.config.sample_time * 1e9)))
         y = float(self.plant.measure()[0])
         self.sent_at.append(time.perf_counter())
-        self.pub_y.publish(y)
+        self.pub_y.publish(float("nan") if k == self.runtime["inject_fault_at"] else y)  # test facility
 
     def run(self, shutdown) -> dict:
         """Run the scenario's steps; return the run report."""
@@ -76,10 +85,9 @@ class PlantNode:
                     if time.monotonic() > deadline:
                         raise RunFailure(f"no u for step {k} within {rt['step_timeout']:g} s")
                     self.node.spin_once(rt["step_timeout"])
-                self.plant.actuate(np.array([self.inputs[k][0]]))
+                self._apply(k)
         else:
             ts = cfg.sample_time
-            applied = 0.0
             for k in range(steps):
                 tick = started + k * ts
                 while (now := time.perf_counter()) < tick:
@@ -89,17 +97,17 @@ class PlantNode:
                 self.node.spin_once(0.0)
                 if k > 0:
                     if len(self.inputs) >= k:
-                        applied = self.inputs[k - 1][0]
+                        self._apply(k - 1)
                     else:
                         misses += 1  # u(k-1) is late: hold the last input
-                    self.plant.actuate(np.array([applied]))
+                        self.plant.actuate(np.array([self.applied]))
                 self._publish_step(k)
             final = time.perf_counter() + ts
             while len(self.inputs) < steps and time.perf_counter() < final:
                 self.node.spin_once(max(0.0, final - time.perf_counter()))
         wall = time.perf_counter() - started
         latencies = [self.inputs[k][1] - self.sent_at[k] for k in range(min(len(self.inputs), steps))]
-        return report(rt["mode"], steps, misses, wall, latencies)
+        return dict(report(rt["mode"], steps, misses, wall, latencies), rejected=dict(self.guard.rejected))
 
 
 def report(mode: str, steps: int, misses: int, wall: float, latencies: list[float]) -> dict:
@@ -115,9 +123,7 @@ def _main(args, shutdown) -> int:
     config = load_config(args.params_file, args.overrides)
     with create_node(args.name or "plant", args.namespace) as node:
         result = PlantNode(config, node, args.runtime).run(shutdown)
-    if args.runtime["report_path"]:
-        with open(args.runtime["report_path"], "w") as f:
-            json.dump(result, f)
+    write_report(args.runtime["report_path"], result)
     print(f"[plant] {result['steps']} steps, {result['deadline_misses']} deadline misses, "
           f"{result['wall_s']:.2f} s", flush=True)
     return 0

@@ -4,7 +4,9 @@ Subscribes to ``y_history`` (once), ``y`` and ``u``; at step k it pairs y(k)
 with u(k-1) (u(-1) = 0), runs :class:`~multiamc_core.supervisor.Supervisor`
 and publishes ``theta_sigma``, ``beta`` (mixing schemes) and ``diagnostics``
 = [k, σ (1-based), J_1..J_M, θ_1..θ_M]. Messages of one topic arrive in order
-(reliable QoS), so the k-th message of a topic is step k.
+(reliable QoS), so the k-th message of a topic is step k. A non-finite y(k)
+or u(k-1) is rejected: the update of step k is skipped and the current
+estimates are published again.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import numpy as np
 from multiamc_core.config import load_config
 from multiamc_core.schemes import build_supervisor
 from multiamc_transport import FLOAT64, FLOAT64_ARRAY, create_node
-from multiamc_transport.runtime import graph_subscribers, run_node, wait_for_subscribers
+from multiamc_transport.runtime import InputGuard, graph_subscribers, run_node, wait_for_subscribers, write_report
 
 
 class SupervisorNode:
@@ -34,13 +36,16 @@ class SupervisorNode:
         self.outputs: deque = deque()
         self.inputs: deque = deque()
         self.step = 0
+        self.guard = InputGuard("supervisor")
+        self.order = config.family.order
         node.create_subscription(FLOAT64_ARRAY, "y_history", self._on_history, depth)
         node.create_subscription(FLOAT64, "y", self.outputs.append, depth)
         node.create_subscription(FLOAT64, "u", self.inputs.append, depth)
 
     def _on_history(self, past) -> None:
-        self.supervisor.reset(np.asarray(past, dtype=float)[None, :])
-        self.history = past
+        if self.history is None and self.guard.accept("y_history", 0, past, self.order):
+            self.supervisor.reset(np.asarray(past, dtype=float)[None, :])
+            self.history = past
 
     def expected_subscribers(self) -> list:
         rec, scheme = self.runtime["with_recorder"], self.config.scheme
@@ -55,12 +60,25 @@ class SupervisorNode:
         while self.history is not None and self.outputs and (self.step == 0 or self.inputs):
             y = self.outputs.popleft()
             u_prev = 0.0 if self.step == 0 else self.inputs.popleft()
-            out = self.supervisor.step(np.array([y]), np.array([u_prev]))
+            good_y = self.guard.accept("y", self.step, y)
+            good_u = self.step == 0 or self.guard.accept("u", self.step - 1, u_prev)
+            if good_y and good_u:
+                out = self.supervisor.step(np.array([y]), np.array([u_prev]))
+            else:
+                out = self.supervisor.held()
+            self._publish(out)
+
+    def _publish(self, out) -> None:
+        if self.step == self.runtime["inject_fault_at"]:  # test facility: a wrong-length β and a NaN θσ
+            self.pub_theta.publish(float("nan"))
+            if self.pub_beta is not None:
+                self.pub_beta.publish(out.beta[0][:-1])
+        else:
             self.pub_theta.publish(float(out.theta_sigma[0]))
             if self.pub_beta is not None:
                 self.pub_beta.publish(out.beta[0])
-            self.pub_diag.publish(np.concatenate([[self.step, out.sigma[0] + 1], out.performance[0], out.estimates[0]]))
-            self.step += 1
+        self.pub_diag.publish(np.concatenate([[self.step, out.sigma[0] + 1], out.performance[0], out.estimates[0]]))
+        self.step += 1
 
     def run(self, shutdown) -> None:
         wait_for_subscribers(self.node, self.expected_subscribers(), self.runtime["match_timeout"], shutdown)
@@ -72,7 +90,11 @@ class SupervisorNode:
 def _main(args, shutdown) -> int:
     config = load_config(args.params_file, args.overrides)
     with create_node(args.name or "supervisor", args.namespace) as node:
-        SupervisorNode(config, node, args.runtime).run(shutdown)
+        sup = SupervisorNode(config, node, args.runtime)
+        try:
+            sup.run(shutdown)
+        finally:
+            write_report(args.runtime["report_path"], {"steps": sup.step, "rejected": dict(sup.guard.rejected)})
     return 0
 
 

@@ -7,9 +7,11 @@ Parameters named in :data:`RUNTIME_PARAMETERS` tune the process; every other
 """
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -24,6 +26,8 @@ RUNTIME_PARAMETERS = {
     "step_timeout": 10.0,        # s the lock-step plant waits for u(k)
     "depth": 1000,               # keep-last depth of every loop topic
     "settle_time": 0.3,          # s the plant waits after matching, so readers have matched it too
+    "command_timeout": 0.05,     # s the real-time controller waits for β(k) after y(k), then holds β
+    "inject_fault_at": -1,       # test facility: step at which the node publishes a bad value (-1: never)
 }
 MODES = ("lockstep", "realtime")
 
@@ -155,6 +159,49 @@ def run_node(name: str, body: Callable[[NodeArguments, Shutdown], int], argv: li
         return 1
     except KeyboardInterrupt:
         return 130
+
+
+class InputGuard:
+    """Rejects non-finite or wrong-length inputs before they reach any state.
+
+    Each rejection is counted per topic; the first of a burst (consecutive
+    rejections on one topic) is logged with the topic and step, and the end of
+    a burst says how many were rejected. The node then goes on with its last
+    good value.
+    """
+
+    def __init__(self, node_name: str, log: Callable[[str], None] | None = None):
+        self.node_name = node_name
+        self.rejected: Counter = Counter()
+        self._burst: dict[str, int] = {}
+        self._log = log or (lambda text: print(text, file=sys.stderr, flush=True))
+
+    def accept(self, topic: str, step: int, value, length: int | None = None) -> bool:
+        """True if ``value`` (a float or a sequence of ``length`` floats) is usable."""
+        values = [value] if length is None else list(value)
+        reason = None
+        if length is not None and len(values) != length:
+            reason = f"{len(values)} values, expected {length}"
+        elif not all(isinstance(v, float) and math.isfinite(v) for v in values):
+            reason = "non-finite value"
+        if reason is None:
+            count = self._burst.pop(topic, 0)
+            if count:
+                self._log(f"[{self.node_name}] {topic}: good again at step {step} after {count} rejected")
+            return True
+        self.rejected[topic] += 1
+        if topic not in self._burst:
+            self._log(f"[{self.node_name}] rejected {topic} at step {step}: {reason}; using the last good value")
+        self._burst[topic] = self._burst.get(topic, 0) + 1
+        return False
+
+
+def write_report(path: str, report: dict) -> None:
+    """Write a node's run report (JSON) if a path was given."""
+    if path:
+        import json
+        with open(path, "w") as f:
+            json.dump(report, f)
 
 
 def graph_subscribers(topic: str, scheme: str, with_recorder: bool) -> int:

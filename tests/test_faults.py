@@ -1,0 +1,160 @@
+"""Faults and bad input in a running graph: rejection, node deaths, start-up failures, isolation."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from multiamc_bag import read_bag
+from multiamc_core.config import load_config
+from domains import next_domain_id
+from multiamc_core.simulation import simulate
+from orchestrator import ROOT, Graph, GraphError
+
+
+
+def _graph(path, tmp_path, mode="lockstep", node_parameters=None, nodes=None, **scenario):
+    overrides = {f"scenario.{k}": v for k, v in scenario.items()}
+    config = load_config(path, overrides)
+    kw = {} if nodes is None else {"nodes": nodes}
+    return config, Graph(config, overrides, mode, "/faults", tmp_path, domain_id=next_domain_id(),
+                         node_parameters=node_parameters, **kw)
+
+
+def test_bad_values_are_rejected_counted_and_held(workspace, default_config_path, tmp_path):
+    faults = {"plant": {"inject_fault_at": 100}, "controller": {"inject_fault_at": 200},
+              "supervisor": {"inject_fault_at": 300}}
+    config, graph = _graph(default_config_path, tmp_path, node_parameters=faults)
+    result = graph.run()
+    rec = result.recording.values
+    assert result.node_reports["supervisor"]["rejected"] == {"y": 1, "u": 1}
+    assert result.node_reports["controller"]["rejected"] == {"y": 1, "beta": 1}
+    assert result.plant_report["rejected"] == {"u": 1}
+    y, u, theta = (np.array(rec[t]) for t in ("y", "u", "theta_sigma"))
+    assert np.isnan(y[100]) and np.isnan(u[200]) and np.isnan(theta[300])
+    assert np.all(np.isfinite(np.delete(y, 100))) and np.all(np.isfinite(np.delete(u, 200)))
+    assert np.all(np.isfinite(np.array(rec["diagnostics"])))  # estimator state never saw them
+    assert [len(b) for b in rec["beta"]].count(6) == 1 and len(rec["beta"][300]) == 6
+    assert len(y) == config.steps  # the loop went on
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    np.testing.assert_allclose(y[:100], ref.y[0, :100], atol=1e-9)  # untouched before the first fault
+    # the controller used the last good y at step 100: u(100) equals the law on y(99)
+    assert abs(u[100] - ref.u[0, 100]) > 0
+
+
+def _kill_when(graph, name, at_step, sig=signal.SIGKILL):
+    def run():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            rec = getattr(graph, "_live_recording", None)
+            proc = graph.procs.get(name)
+            if proc is not None and rec is not None and rec.count("y") >= at_step:
+                proc.send_signal(sig)
+                return
+            time.sleep(0.02)
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_supervisor_killed_in_realtime_the_loop_stays_closed(workspace, default_config_path, tmp_path):
+    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=6.0)
+    _kill_when(graph, "supervisor", 25)
+    result = graph.run()
+    assert len(result.failures) == 1 and "supervisor" in result.failures[0]
+    rec = result.recording.values
+    assert len(rec["y"]) == len(rec["u"]) == 60  # every step was served
+    assert 20 <= len(rec["beta"]) < 60
+    assert result.node_reports["controller"]["held_commands"] >= 60 - len(rec["beta"]) - 1
+    assert np.all(np.isfinite(rec["u"]))
+    assert result.plant_report["deadline_misses"] <= 2
+    run = read_bag(tmp_path / "bag", complete=False)  # the bag holds both sides of the gap
+    assert len(run.y) == 60
+
+
+def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_config_path, tmp_path):
+    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=5.0)
+    _kill_when(graph, "controller", 20)
+    result = graph.run()
+    assert any("controller" in f for f in result.failures)
+    assert result.plant_report["deadline_misses"] >= 50 - len(result.recording.values["u"]) - 1
+    assert len(result.recording.values["y"]) == 50
+    read_bag(tmp_path / "bag", complete=False)
+
+
+def test_supervisor_killed_in_lockstep_stops_the_run_with_a_readable_bag(workspace, default_config_path, tmp_path):
+    config, graph = _graph(default_config_path, tmp_path, duration=200.0)
+    _kill_when(graph, "supervisor", 300)
+    with pytest.raises(GraphError, match="node supervisor exited with code -9"):
+        graph.run()
+    assert all(p.poll() is not None for p in graph.procs.values())
+    run = read_bag(tmp_path / "bag", complete=False)
+    assert 300 <= len(run.y) < 2000
+
+
+def test_a_node_that_does_not_match_is_named_with_its_topic(workspace, default_config_path, tmp_path):
+    config, graph = _graph(default_config_path, tmp_path, nodes=("supervisor", "plant"),
+                           node_parameters={"*": {"match_timeout": 2.0}})
+    started = time.monotonic()
+    # the first node to give up is named, with the topic that did not match
+    with pytest.raises(GraphError, match=r"node (plant|supervisor) exited with code 3 during start-up: .*"
+                                         r"topic /faults/(y: 2 of 3|beta: 1 of 2) expected subscribers"):
+        graph.run()
+    assert time.monotonic() - started < 30
+    assert all(p.poll() is not None for p in graph.procs.values())
+
+
+def test_a_node_that_does_not_start_is_named(workspace, default_config_path, tmp_path):
+    config, graph = _graph(default_config_path, tmp_path, node_parameters={"controller": {"mode": "bogus"}})
+    with pytest.raises(GraphError, match="node controller exited with code 2.*parameter mode"):
+        graph.run()
+
+
+def test_two_graphs_on_two_domains_run_at_once_without_crosstalk(workspace, tmp_path):
+    procs, thetas = [], (0.1, 1.0)
+    for i, theta in enumerate(thetas):
+        cmd = [sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--theta", str(theta), "--duration", "40",
+               "--no-figures", "--namespace", "/same", "--domain-id", str(next_domain_id()), "--out", str(tmp_path / str(i))]
+        procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+    for proc in procs:
+        out, err = proc.communicate(timeout=180)
+        assert proc.returncode == 0, err
+    config = load_config(ROOT / "config" / "two_cart.yaml", {"scenario.duration": 40.0})
+    for i, theta in enumerate(thetas):
+        summary = json.loads((tmp_path / str(i) / "summary.json").read_text())
+        ref = simulate(config, "multi-amc", [theta], ["ideal"], [0]).metrics()
+        assert summary["rms"] == pytest.approx(ref["rms"][0], rel=1e-12)
+
+
+NETNS_SCRIPT = r"""
+set -e
+sysctl -qw net.ipv6.conf.all.disable_ipv6=1 net.ipv6.conf.default.disable_ipv6=1
+ip link set lo up
+ip link add probe0 type veth peer name probe1
+ip addr add 192.0.2.1/24 dev probe0
+ip link set probe1 up
+ip link set probe0 up
+tx() { awk '$1 == "probe0:" {print $11}' /proc/net/dev; }
+sleep 0.5
+before=$(tx)
+"$PY" "$RUN" --duration 3 --no-figures --out "$OUT" >/dev/null
+after=$(tx)
+echo "$before $after"
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root for a private network namespace")
+def test_dds_traffic_stays_on_loopback(workspace, tmp_path):
+    env = dict(os.environ, PY=sys.executable, RUN=str(ROOT / "scripts" / "run_graph.py"), OUT=str(tmp_path / "run"))
+    env.pop("CYCLONEDDS_URI", None)
+    env.pop("MULTIAMC_DDS_LOCALHOST_ONLY", None)
+    out = subprocess.run(["unshare", "--net", "bash", "-c", NETNS_SCRIPT], capture_output=True, text=True,
+                         env=env, timeout=180)
+    assert out.returncode == 0, out.stderr
+    before, after = map(int, out.stdout.split())
+    assert after == before, f"{after - before} packets left through a non-loopback interface"

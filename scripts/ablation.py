@@ -290,6 +290,90 @@ def detail_table(r: Result, case: str) -> list[str]:
     return lines
 
 
+def misses(r: Result) -> list[str]:
+    """The criteria the variant misses, cell by cell."""
+    out = []
+    if not r.verified():
+        out.append("criterion 1: the bank fails verify_bank with or without the delay")
+    if r.diverged():
+        out.append(f"criterion 2: {r.diverged()} runs diverge")
+    for case in ("ideal", "noisy"):
+        bad = [f"θ*={t:g} (seed {s})" for s, t, ok in r.ordering_cells(case) if not ok]
+        if bad:
+            out.append(f"criteria 3/4, {case}: orderings miss at {', '.join(bad)}")
+        for s in r.seeds:
+            if r.faster(case, s) < FASTER_AT_LEAST:
+                slow = [f"θ*={t:g} ({_f(r.rows[s, case, t, 'multi-amc'].convergence_s, 1)} s vs AMC "
+                        f"{_f(r.rows[s, case, t, 'amc'].convergence_s, 1)} s)" for t in r.thetas if t <= ORDER_THETA_MAX
+                        and not (r.rows[s, case, t, 'multi-amc'].convergence_s < r.rows[s, case, t, 'amc'].convergence_s)]
+                out.append(f"criterion 5, {case}, seed {s}: Multi-AMC faster for {r.faster(case, s)} of 6 θ* only; "
+                           f"not faster at {', '.join(slow)}")
+    return out
+
+
+README_TEXT = """\
+Two configurations ship. `config/two_cart.yaml` (the default) makes only the departures without which the printed
+example does not run at all; `config/two_cart_robust.yaml` adds two more, chosen by `scripts/ablation.py` (criterion,
+all variants and numbers in `results/ablation.md`), that make the noisy case (input noise + the 1-sample unmodeled
+delay) work. Reproduce with `.venv/bin/python scripts/monte_carlo.py` and
+`.venv/bin/python scripts/monte_carlo.py --config config/two_cart_robust.yaml` (20 runs per θ*, seed 0; the tables
+below are those runs).
+
+What each departure does, and why:
+
+- **Bank designed by pole placement** (both files): the printed Table 1 bank stabilises no θ with C1..C6
+  (`scripts/verify_bank.py config/paper_as_printed.yaml`), so the bank is redesigned for the printed nominal
+  stiffnesses at A* = (z − 0.85)^7.
+- **Monic Λp and n_d weight 0** (both files): with the printed scaling the estimator barely moves (Δθ ≈ 3·10⁻⁵ in
+  100 s). The ablation confirms that any n_d weight ≥ 10⁻² makes AMC and APPC diverge at small θ*, and w = 1
+  makes most runs of every scheme diverge.
+- **Subsets inside the delayed stability intervals** (robust file): with the 1-sample delay, Ω_1, Ω_2 and Ω_5 stick
+  out of their candidates' stability intervals and the blended loop is unstable for θ ≈ 0.08–0.17 (C2 fails, worst
+  root 1.008). `scripts/verify_bank.py --delay 1 --propose` shrinks every delayed interval by 5 % (log scale) and
+  centres each overlap on the neighbours' common stretch; C2 then holds with the delay (worst root 0.988) and
+  without it (0.985). The price: AMC uses the same Ω_i in its mixer and gets worse (its RMS for θ* ≤ 1 is up
+  ≈ 20 % in the ideal case and ≈ 8 % in the noisy case; see 'Price' in `results/ablation.md`).
+- **Forgetting cost in the noisy case** (robust file): the running maximum of (15) is fixed by the first transient,
+  so the switching freezes on whichever estimator looked best then. J_i(t) = λ J_i(t−1) + (ε_i m_s)² with
+  λ = 0.99 (memory ≈ 10 s) keeps ranking the estimators by their recent errors. It is bounded but not monotone,
+  so assumption A1 of the HSL lemma, and with it the guarantee of finitely many switches, is lost; the hysteresis
+  h still prevents chattering (about one switch per run was measured).
+
+Neither of the two added departures is enough alone: the delayed subsets with (15) still freeze (Multi-AMC worse than
+AMC at every θ* ≤ 1), and the forgetting cost (or (14)) with the printed subsets diverges in 11–17 of the 280 noisy
+runs of two seeds (all at θ* = 0.2, next to the band θ ≈ 0.08–0.17 where C2 fails with the delay). A warm-up of 50 samples before (15)'s maximum
+starts changes nothing, and a dead zone (Remark 2) either changes nothing (at the noise floor) or makes AMC and APPC
+diverge (at the noise bound over Ω). Where the robust file still misses: see "Where the chosen configuration misses"
+in `results/ablation.md` (mainly: in the noisy case Multi-AMC's convergence time is no better than AMC's at small θ*,
+because the delay-biased estimate makes an excursion after the last reference step at 90 s in both schemes).
+"""
+
+
+def readme_tables(default: Result, chosen: Result, seed: int) -> list[str]:
+    from multiamc_core.paper import paper_value
+    out = []
+    for case, title in (("ideal", "Table 2 (ideal case)"), ("noisy", "Table 3 (noisy case: input noise + 1-sample delay)")):
+        out += [f"{title}: RMS of y − y_m over the first 50 s (convergence time in s), Multi-AMC / AMC / APPC", "",
+                "| θ* | paper | two_cart.yaml | two_cart_robust.yaml |", "|---|---|---|---|"]
+        for t in chosen.thetas:
+            cells = []
+            for r in (None, default, chosen):
+                rms, conv = [], []
+                for sc in ("multi-amc", "amc", "appc"):
+                    if r is None:
+                        v, c = paper_value(case, t, sc)
+                    else:
+                        row = r.rows[seed, case, t, sc]
+                        v, c = row.rms, row.convergence_s
+                    rms.append(_f(v))
+                    if sc != "appc":
+                        conv.append(_f(c, 1))
+                cells.append(f"{' / '.join(rms)} ({' / '.join(conv)})")
+            out.append(f"| {t:g} | " + " | ".join(cells) + " |")
+        out.append("")
+    return out
+
+
 def write_report(path, results, winner, eligible, args, command, wall):
     from multiamc_core.paper import paper_value
     by_name = {r.variant.name: r for r in results}
@@ -321,6 +405,17 @@ def write_report(path, results, winner, eligible, args, command, wall):
         "Departures per variant: " + "; ".join(f"{r.variant.name}: {', '.join(r.departures)}" for r in results) + ".",
         "",
     ]
+    out += ["## Where the chosen configuration misses", ""]
+    out += [f"- {m}" for m in misses(winner)] or ["- nowhere: every criterion holds"]
+    if "default" in by_name and winner.variant.name != "default":
+        base = by_name["default"]
+        out += ["", "Price against the default (mean over the seeds and the θ* ≤ 1 of chosen / default RMS):", ""]
+        for case in ("ideal", "noisy"):
+            for sc in ("multi-amc", "amc", "appc"):
+                ratio = [winner.mean(case, t, sc, "rms") / base.mean(case, t, sc, "rms") for t in winner.thetas
+                         if t <= ORDER_THETA_MAX and winner.mean(case, t, sc, "rms") and base.mean(case, t, sc, "rms")]
+                out.append(f"- {case}, {sc}: ×{np.mean(ratio):.3f}")
+    out.append("")
     for r in [winner] + [by_name["default"]] * (winner.variant.name != "default"):
         for case in ("ideal", "noisy"):
             out += [f"### {r.variant.name}: {case} case", "", *detail_table(r, case), ""]
@@ -345,6 +440,9 @@ def write_report(path, results, winner, eligible, args, command, wall):
             cells.append(f"{_f(m)} / {_f(a)} / {_f(p)}; {_f(cm, 1)} / {_f(ca, 1)}")
         out.append(f"| {r.variant.name} | " + " | ".join(cells) + " |")
     out.append("")
+    if "default" in by_name:
+        out += ["## README section (draft)", "", "### Reproducing the paper", "", README_TEXT, "",
+                *readme_tables(by_name["default"], winner, args.seeds[0])]
     path.write_text("\n".join(out))
 
 

@@ -1,4 +1,6 @@
 """The noisy-case options (switching signals, dead zone, delayed subsets) and the chosen robust configuration."""
+import pathlib
+
 import numpy as np
 import pytest
 import yaml
@@ -12,7 +14,7 @@ from multiamc_core.switching import PerformanceSignals
 from multiamc_core.verification import (ProposalError, propose_robust_subsets, subsets_inside_intervals,
                                         verify_bank)
 
-from conftest import CONFIG_DIR
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[3] / "config"
 
 
 @pytest.fixture(scope="module")

@@ -182,6 +182,8 @@ def _parse(source: str, text: str) -> dict[str, dict]:
 
 
 def _apply_overrides(reader: _Reader, overrides: Mapping[str, Any]) -> None:
+    """Set dotted fields; an optional field absent from the file may be added under an existing parent
+    (a name that is no field at all is then reported by the unknown-field check)."""
     for name, value in overrides.items():
         top = name.split(".")[0]
         owners = [s for s, params in reader.sections.items() if top in params]
@@ -194,7 +196,7 @@ def _apply_overrides(reader: _Reader, overrides: Mapping[str, Any]) -> None:
                 reader.fail(name, "override of an unknown field")
             node[part] = dict(node[part])
             node = node[part]
-        if leaf not in node:
+        if not parents and leaf not in node:
             reader.fail(name, "override of an unknown field")
         node[leaf] = value
 

@@ -1,4 +1,5 @@
 """Every orchestrated run leaves a complete MCAP bag; stops and crashes leave a readable one."""
+import json
 import os
 import signal
 import subprocess
@@ -29,6 +30,30 @@ def test_bag_is_complete_and_its_metrics_equal_the_simulation(workspace, default
     assert ours["rms"] == pytest.approx(ref["rms"][0], rel=1e-12)
     assert ours["convergence_s"] == pytest.approx(ref["convergence_s"][0], abs=1e-9)
     assert ours["switches"] == ref["switches"][0]
+    # the offline analysis reads the same numbers and draws the figures
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "bag"),
+                          "--json", str(tmp_path / "analysis.json"), "--out", str(tmp_path / "fig")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    (analysed,) = json.loads((tmp_path / "analysis.json").read_text())
+    assert analysed["metrics"]["rms"] == ours["rms"] and analysed["scenario"]["theta"] == 0.2
+    assert len(list((tmp_path / "fig").glob("*.png"))) == 4
+
+
+def test_analysis_names_the_topic_and_step_of_an_incomplete_bag(workspace, default_config_path, tmp_path):
+    from multiamc_bag import BagRecorder
+    with BagRecorder(tmp_path / "bag", "/rec", 0.1, {"scheme": "amc", "theta": 0.5, "case": "ideal", "seed": 0,
+                                                     "steps": 3}) as rec:
+        for k in range(3):
+            for topic in ("y", "u", "y_ref", "theta_sigma"):
+                if (topic, k) != ("u", 1):
+                    rec.write(topic, k, 0.5)
+            rec.write("beta", k, [0, 0, 0, 0, 0, 1.0, 0])
+            rec.write("diagnostics", k, [k, 1, 0.0, 0.5])
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "bag"),
+                          "--no-figures"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1
+    assert "/rec/u" in out.stderr and "step 1" in out.stderr
 
 
 def _start_run_graph(tmp_path, *extra):

@@ -7,6 +7,7 @@ node, and turns the recording into the run's metrics.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -22,6 +23,7 @@ NODES = (("supervisor", "multiamc_supervisor", "supervisor_node"),
          ("plant", "multiamc_plant", "plant_node"))
 LOOP_TOPICS = ("y", "u", "y_ref", "theta_sigma", "diagnostics")  # plus beta for mixing schemes
 STOP_GRACE_S = 5.0
+MAX_RESTARTS = 3  # restarts of a dead supervisor in one real-time run
 
 
 class GraphError(RuntimeError):
@@ -51,13 +53,59 @@ def find_executable(package: str, executable: str, env: dict[str, str]) -> Path:
 
 @dataclass
 class Recording:
-    """Every value received per topic, in arrival order (the k-th value is step k)."""
+    """Every value received per topic with its step.
+
+    The plant's and the controller's topics are placed by count (the k-th
+    message is step k), diagnostics by the k they carry, the supervisor's
+    commands by the diagnostics before them (so a restarted supervisor's
+    messages land at the right steps), /clock by its time.
+    """
 
     values: dict[str, list] = field(default_factory=dict)
+    steps: dict[str, list] = field(default_factory=dict)
     first_y_at: float | None = None
 
     def count(self, topic: str) -> int:
         return len(self.values.get(topic, []))
+
+
+class StepPlacer:
+    """Places each received message at its step (see :class:`Recording`), stores it and writes it to the bag."""
+
+    def __init__(self, recording: Recording, bag, sample_time: float, command_topics: list[str]):
+        from multiamc_transport.runtime import CommandSteps
+        self.recording, self.bag = recording, bag
+        self.ts_ns = round(sample_time * 1e9)
+        self.commands = {t: CommandSteps() for t in command_topics}
+
+    def store(self, topic: str, k: int, value) -> None:
+        self.recording.values[topic].append(value)
+        self.recording.steps[topic].append(k)
+        if self.bag is not None:
+            self.bag.write(topic, k, value)
+
+    def receiver(self, topic: str):
+        """The subscription callback of ``topic``."""
+        rec = self.recording
+
+        def on_message(value):
+            if topic == "y" and rec.first_y_at is None:
+                rec.first_y_at = time.perf_counter()
+            if topic in self.commands:
+                placed = self.commands[topic].on_command(value)
+            elif topic == "diagnostics":
+                k = int(value[0]) if value and math.isfinite(value[0]) else rec.count(topic)
+                placed = [(k, value)]
+                for command_topic, placement in self.commands.items():
+                    for step, command in placement.on_diagnostics(k):
+                        self.store(command_topic, step, command)
+            elif topic == "/clock":
+                placed = [(round(value / self.ts_ns), value)]
+            else:
+                placed = [(rec.count(topic), value)]
+            for k, v in placed:
+                self.store(topic, k, v)
+        return on_message
 
 
 @dataclass
@@ -71,6 +119,7 @@ class GraphResult:
     exit_codes: dict[str, int]
     node_reports: dict[str, dict] = field(default_factory=dict)
     failures: list[str] = field(default_factory=list)  # nodes that died during a real-time run
+    restarts: list[str] = field(default_factory=list)  # supervisor deaths followed by a restart
 
 
 class Graph:
@@ -108,6 +157,7 @@ class Graph:
         self.node_parameters = node_parameters or {}
         self.nodes = nodes
         self.failures: list[str] = []
+        self.restarts: list[str] = []
         self.dead: set[str] = set()
         self.bag = None
         self.procs: dict[str, subprocess.Popen] = {}
@@ -128,30 +178,20 @@ class Graph:
         return self.out / f"{package.removeprefix('multiamc_')}_report.json"
 
     def _recorder(self, recording: Recording):
+        """This process's transport node, subscribed to every topic of the graph."""
         from multiamc_transport import CLOCK, FLOAT64, FLOAT64_ARRAY
         from multiamc_transport.node import create_node
         node = create_node("recorder", self.namespace)
         topics = {"y": FLOAT64, "u": FLOAT64, "y_ref": FLOAT64, "theta_sigma": FLOAT64,
-                  "diagnostics": FLOAT64_ARRAY, "y_history": FLOAT64_ARRAY}
+                  "diagnostics": FLOAT64_ARRAY, "y_history": FLOAT64_ARRAY, "/clock": CLOCK}
         if self.config.scheme != "appc":
             topics["beta"] = FLOAT64_ARRAY
-        if self.mode == "lockstep":
-            topics["/clock"] = CLOCK
+        placing = StepPlacer(recording, self.bag, self.config.sample_time, [t for t in ("theta_sigma", "beta")
+                                                                          if t in topics])
         for topic, kind in topics.items():
-            recording.values[topic] = []
-            node.create_subscription(kind, topic, self._store(recording, topic), 1000)
+            recording.values[topic], recording.steps[topic] = [], []
+            node.create_subscription(kind, topic, placing.receiver(topic), 1000)
         return node
-
-    def _store(self, recording: Recording, topic: str):
-        store = recording.values[topic]
-
-        def callback(value):
-            if topic == "y" and recording.first_y_at is None:
-                recording.first_y_at = time.perf_counter()
-            if self.bag is not None:
-                self.bag.write(topic, len(store), value)
-            store.append(value)
-        return callback
 
     def run(self, timeout_s: float | None = None) -> GraphResult:
         """Start the nodes, run to the end of the scenario, stop them; raise GraphError on failure."""
@@ -164,14 +204,8 @@ class Graph:
             self.bag = self._open_bag()
         node = self._recorder(recording)
         try:
-            for name, package, executable in NODES:
-                if name not in self.nodes:
-                    continue
-                self.logs[name] = self.out / "logs" / f"{name}.log"
-                self.logs[name].parent.mkdir(exist_ok=True)
-                with open(self.logs[name], "w") as log:
-                    self.procs[name] = subprocess.Popen(self._command(package, executable), stdout=log,
-                                                        stderr=subprocess.STDOUT, env=self.env)
+            for name in self.nodes:
+                self._start(name)
             self._wait_for_plant(node, recording, started + limit)
             self._drain(node, recording, steps)
         finally:
@@ -185,7 +219,8 @@ class Graph:
             path = self.report_path(package)
             reports[name] = json.loads(path.read_text()) if path.exists() else {}
         startup = (recording.first_y_at - started) if recording.first_y_at else float("nan")
-        return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures))
+        return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures),
+                           list(self.restarts))
 
     @property
     def bag_path(self) -> Path:
@@ -204,12 +239,24 @@ class Graph:
         except FileExistsError:
             raise GraphError(f"{self.bag_path} already exists: choose another --out") from None
 
+    def _start(self, name: str, *extra: str) -> None:
+        """Start one node process, its output in logs/<name>[.<n>].log."""
+        package, executable = next((p, e) for n, p, e in NODES if n == name)
+        count = sum(1 for r in self.restarts if r.startswith(f"node {name} "))
+        self.logs[name] = self.out / "logs" / (f"{name}.log" if not count else f"{name}.{count}.log")
+        self.logs[name].parent.mkdir(exist_ok=True)
+        with open(self.logs[name], "w") as log:
+            self.procs[name] = subprocess.Popen(self._command(package, executable) + list(extra), stdout=log,
+                                                stderr=subprocess.STDOUT, env=self.env)
+
     def _wait_for_plant(self, node, recording: Recording, deadline: float) -> None:
         """Record until the plant has run every step.
 
         A node that dies stops a lock-step run at once. In real-time mode the
-        loop goes on without it (the plant holds u, the controller holds β);
-        the death is reported in ``failures`` and the run counts as failed.
+        loop goes on without it (the plant holds u, the controller holds β): a
+        dead supervisor is restarted from its initial estimates (at most
+        MAX_RESTARTS times; reported in ``restarts``), any other death is
+        reported in ``failures`` and the run counts as failed.
         """
         plant = self.procs["plant"]
         while plant.poll() is None:
@@ -223,6 +270,12 @@ class Graph:
                 message = f"node {name} exited with code {proc.returncode} {when}: {self.log_tail(name)}"
                 if self.mode == "lockstep":
                     raise GraphError(message)
+                if name == "supervisor" and len(self.restarts) < MAX_RESTARTS:
+                    print(f"orchestrator: {message}; restarting it", file=sys.stderr, flush=True)
+                    self.restarts.append(message)
+                    self._start(name, "-p", "resume:=true")
+                    self.dead.discard(name)
+                    break  # self.procs changed
                 print(f"orchestrator: {message}; the loop goes on without it", file=sys.stderr, flush=True)
                 self.failures.append(message)
             if time.perf_counter() > deadline:
@@ -234,11 +287,11 @@ class Graph:
     def _drain(self, node, recording: Recording, steps: int) -> None:
         """Receive what is still in flight until every loop topic has all its steps."""
         topics = [t for t in recording.values if t not in ("y_history", "/clock")]
-        deadline = time.perf_counter() + (0.5 if self.failures else STOP_GRACE_S)
+        deadline = time.perf_counter() + (0.5 if self.failures or self.restarts else STOP_GRACE_S)
         while any(recording.count(t) < steps for t in topics) and time.perf_counter() < deadline:
             node.spin_once(0.05)
         short = {t: recording.count(t) for t in topics if recording.count(t) < steps}
-        if short and not self.failures:
+        if short and not (self.failures or self.restarts):
             raise GraphError(f"recording incomplete after the run: {short} of {steps} steps")
 
     def stop(self) -> dict[str, int]:

@@ -50,12 +50,13 @@ def run_one(config, overrides, args, out: Path) -> dict:
     except KeyboardInterrupt:
         graph.stop()
         _cli.fail(f"interrupted; every node was stopped and the bag closed ({graph.bag_path})", code=130)
-    run = read_bag(graph.bag_path, complete=not result.failures)
+    run = read_bag(graph.bag_path, complete=not (result.failures or result.restarts))
     metrics = run_metrics(run)
     summary = summary_of(config, result, metrics, args.mode, graph.namespace)
     summary["bag"] = str(graph.bag_path)
     summary["rejected"] = {name: rep.get("rejected", {}) for name, rep in result.node_reports.items()}
     summary["failures"] = result.failures
+    summary["restarts"] = result.restarts
     if not args.no_figures:
         from multiamc_bag.figures import plot_runs
         summary["figures"] = [str(p) for p in plot_runs([run], out / "figures")]
@@ -73,6 +74,8 @@ def run_one(config, overrides, args, out: Path) -> dict:
     if rejected:
         print(f"  rejected inputs                    : {rejected}")
     print(f"summary: {out / 'summary.json'}")
+    for restart in result.restarts:
+        print(f"WARNING: {restart}; it was restarted and the run completed", file=sys.stderr)
     for failure in result.failures:
         print(f"FAILED: {failure}", file=sys.stderr)
     return summary

@@ -62,19 +62,29 @@ def _kill_when(graph, name, at_step, sig=signal.SIGKILL):
     return thread
 
 
-def test_supervisor_killed_in_realtime_the_loop_stays_closed(workspace, default_config_path, tmp_path):
-    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=6.0)
-    _kill_when(graph, "supervisor", 25)
+def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(workspace, default_config_path,
+                                                                              tmp_path):
+    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=14.0)
+    _kill_when(graph, "supervisor", 30)
     result = graph.run()
-    assert len(result.failures) == 1 and "supervisor" in result.failures[0]
-    rec = result.recording.values
-    assert len(rec["y"]) == len(rec["u"]) == 60  # every step was served
-    assert 20 <= len(rec["beta"]) < 60
-    assert result.node_reports["controller"]["held_commands"] >= 60 - len(rec["beta"]) - 1
-    assert np.all(np.isfinite(rec["u"]))
+    assert result.failures == [] and len(result.restarts) == 1 and "supervisor" in result.restarts[0]
+    rec = result.recording
+    assert len(rec.values["y"]) == len(rec.values["u"]) == 140  # every step was served
+    assert np.all(np.isfinite(rec.values["u"]))
+    beta_steps = rec.steps["beta"]
+    gap = sorted(set(range(140)) - set(beta_steps))
+    assert gap and gap[0] >= 25 and max(beta_steps) == 139  # a gap, then the restarted supervisor to the end
+    assert rec.steps["diagnostics"] == beta_steps
+    assert result.node_reports["controller"]["held_commands"] >= len(gap)
     assert result.plant_report["deadline_misses"] <= 2
+    # restarted from its initial estimates on the live signals, it finds θ* again: only if every y(k) was
+    # paired with its own u(k-1) and every β placed at its step
+    diagnostics = np.array(rec.values["diagnostics"])
+    restarted = diagnostics[diagnostics[:, 0] > gap[-1]]
+    assert restarted[0, 1] == 7  # σ = i0 again
+    assert abs(rec.values["theta_sigma"][-1] - config.theta) < 1e-3
     run = read_bag(tmp_path / "bag", complete=False)  # the bag holds both sides of the gap
-    assert len(run.y) == 60
+    assert len(run.y) == 140 and np.isnan(run.theta_sigma[gap[0]]) and np.isfinite(run.theta_sigma[-1])
 
 
 def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_config_path, tmp_path):
@@ -103,7 +113,7 @@ def test_a_node_that_does_not_match_is_named_with_its_topic(workspace, default_c
     started = time.monotonic()
     # the first node to give up is named, with the topic that did not match
     with pytest.raises(GraphError, match=r"node (plant|supervisor) exited with code 3 during start-up: .*"
-                                         r"topic /faults/(y: 2 of 3|beta: 1 of 2) expected subscribers"):
+                                         r"topic /faults/(y: 2 of 3|beta: 1 of 2|diagnostics: 1 of 2) expected subscribers"):
         graph.run()
     assert time.monotonic() - started < 30
     assert all(p.poll() is not None for p in graph.procs.values())

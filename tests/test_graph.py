@@ -52,7 +52,7 @@ def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, t
     assert report["wall_s"] >= 2.85  # 30 ticks of 0.1 s
     assert report["deadline_misses"] >= 0 and report["latency_ms"]["p50"] > 0
     assert len(result.recording.values["y"]) == 30
-    assert "/clock" not in result.recording.values
+    assert result.recording.values["/clock"] == [round(k * 0.1 * 1e9) for k in range(30)]
 
 
 def test_the_demo_command_prints_a_summary(workspace, tmp_path):

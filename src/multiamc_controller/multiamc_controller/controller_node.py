@@ -1,15 +1,17 @@
 """The controller node: the mixing multicontroller (Multi-AMC, AMC) or APPC.
 
 Subscribes to ``y`` and to the supervisor's command — ``beta`` for the mixing
-schemes, ``theta_sigma`` for APPC; pairs y(k) with the command of step k
-(the k-th message of each topic) and publishes ``u`` = u(k) and
-``y_ref`` = y_m(k). A non-finite y or a non-finite or wrong-length command is
+schemes, ``theta_sigma`` for APPC — and its ``diagnostics``, which place each
+command at its step k (see :class:`~multiamc_transport.runtime.CommandSteps`);
+pairs y(k) (the k-th message of ``y``) with the command of step k and
+publishes ``u`` = u(k) and ``y_ref`` = y_m(k). A non-finite y or a non-finite or wrong-length command is
 rejected and the last good one used. In real-time mode a command that has not
 come ``command_timeout`` after y(k) is replaced by the last one (and dropped
 when it comes late), so the loop stays closed without the supervisor.
 """
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 
@@ -19,7 +21,8 @@ from multiamc_core.config import load_config
 from multiamc_core.reference import square_wave
 from multiamc_core.schemes import build_controller, initial_command
 from multiamc_transport import FLOAT64, FLOAT64_ARRAY, create_node
-from multiamc_transport.runtime import InputGuard, graph_subscribers, run_node, wait_for_subscribers, write_report
+from multiamc_transport.runtime import (CommandSteps, InputGuard, graph_subscribers, run_node, wait_for_subscribers,
+                                        write_report)
 
 
 class ControllerNode:
@@ -35,8 +38,8 @@ class ControllerNode:
         self.pub_u = node.create_publisher(FLOAT64, "u", depth)
         self.pub_ref = node.create_publisher(FLOAT64, "y_ref", depth)
         self.outputs: deque = deque()  # (y, arrival time)
-        self.commands: deque = deque()  # (step, command)
-        self.commands_received = 0
+        self.commands: deque = deque()  # (step, command), in step order
+        self.placement = CommandSteps()
         self.step = 0
         self.guard = InputGuard("controller")
         self.last_y = None
@@ -47,11 +50,13 @@ class ControllerNode:
                                      config.reference_high, config.reference_period)
         node.create_subscription(FLOAT64, "y", lambda y: self.outputs.append((y, time.monotonic())), depth)
         kind = FLOAT64_ARRAY if self.controller.command == "beta" else FLOAT64
-        node.create_subscription(kind, self.controller.command, self._on_command, depth)
+        node.create_subscription(kind, self.controller.command,
+                                 lambda c: self.commands.extend(self.placement.on_command(c)), depth)
+        node.create_subscription(FLOAT64_ARRAY, "diagnostics", self._on_diagnostics, depth)
 
-    def _on_command(self, command) -> None:
-        self.commands.append((self.commands_received, command))
-        self.commands_received += 1
+    def _on_diagnostics(self, diagnostics) -> None:
+        if diagnostics and math.isfinite(diagnostics[0]):
+            self.commands.extend(self.placement.on_diagnostics(int(diagnostics[0])))
 
     def expected_subscribers(self) -> list:
         rec, scheme = self.runtime["with_recorder"], self.config.scheme
@@ -70,7 +75,7 @@ class ControllerNode:
         """The command of this step, the last good one if it is rejected or (real-time) late; None: wait."""
         while self.commands and self.commands[0][0] < self.step:
             self.commands.popleft()  # came after its step was already served
-        if self.commands:
+        if self.commands and self.commands[0][0] == self.step:
             _, command = self.commands.popleft()
             if self.guard.accept(self.controller.command, self.step, command, self.command_length):
                 self.last_command = command

@@ -61,10 +61,15 @@ class RegressorFilters:
         n_u = np.concatenate([pad_left(family.n_unknown, n + 1)[1:], [0.0]])
         self._on_u = FilterBank([n_u], [lam], batch)
 
-    def reset(self, past_outputs) -> None:
-        """Start from the plant's past outputs y(-1..-n) (newest first) and zero past inputs."""
+    def reset(self, past_outputs, past_inputs=None) -> None:
+        """Start from the signal history, newest first: y(t-1), y(t-2), ... and u(t-1), u(t-2), ...
+
+        ``t`` is the next step to be processed; past inputs default to zero
+        (the plant at rest before the loop closes).
+        """
         self._on_y.reset(past_outputs)
-        self._on_u.reset()
+        # the u-filter is fed u(t - 1) at step t: its own history is u(t - 2), u(t - 3), ...
+        self._on_u.reset(None if past_inputs is None else np.asarray(past_inputs, dtype=float)[:, 1:])
 
     def step(self, y, u_prev) -> tuple[np.ndarray, np.ndarray]:
         """(ζ(t), φ(t)) from y(t) and u(t - 1), each shape (B,)."""
@@ -105,12 +110,12 @@ class GradientEstimators:
         self._nd = np.zeros(batch)
         self._previous_y = np.zeros(batch)
 
-    def reset(self, past_outputs) -> None:
-        """Initial estimates, n_d = 0, regressor filters on the true history."""
+    def reset(self, past_outputs, past_inputs=None) -> None:
+        """Initial estimates, n_d = 0, regressor filters on the true history (see RegressorFilters.reset)."""
         self.theta[...] = self._initial
         self._nd[...] = 0.0
         self._previous_y = np.zeros_like(self._nd)
-        self.regressor.reset(past_outputs)
+        self.regressor.reset(past_outputs, past_inputs)
 
     def step(self, y, u_prev, update: bool = True) -> np.ndarray:
         """Feed y(t), u(t - 1); return the weighted errors (ε_i m_s)², shape (B, N).

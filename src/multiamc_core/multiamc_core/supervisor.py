@@ -60,9 +60,13 @@ class Supervisor:
         self._runs = np.arange(estimators.theta.shape[0])
         self._performance = np.zeros_like(estimators.theta)
 
-    def reset(self, past_outputs) -> None:
-        """Start a run from the plant's past outputs y(-1..-n), newest first."""
-        self.estimators.reset(past_outputs)
+    def reset(self, past_outputs, past_inputs=None) -> None:
+        """Start from initial estimates on the signal history, newest first: y(t-1..), u(t-1..).
+
+        At the start of a run only the plant's past outputs are known (past
+        inputs are zero); a supervisor restarted mid-run passes both.
+        """
+        self.estimators.reset(past_outputs, past_inputs)
         self.signals.reset()
         if self.switch is not None:
             self.switch.reset()

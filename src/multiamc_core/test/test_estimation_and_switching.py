@@ -90,3 +90,23 @@ def test_finitely_many_switches_when_the_signals_are_bounded(seed, n, h, bound):
     sigmas = [switch.update(p[None])[0] for p in perf]
     switches = np.count_nonzero(np.diff(sigmas))
     assert switches <= n * (bound / h + 1)  # each re-entry into j raises J_j by at least h
+
+
+def test_a_restart_mid_run_from_the_signal_history_keeps_the_model_exact(config):
+    theta = np.array([0.2])
+    plant = make_plant(config, theta, ["ideal"], [6])
+    rng = np.random.default_rng(3)
+    ys, us = [], []
+    for _ in range(40):
+        ys.append(plant.measure()[0])
+        us.append(rng.normal())
+        plant.actuate(np.array([us[-1]]))
+    reg = RegressorFilters(config.family, config.estimator.filter_poly, 1)
+    # resume at t = 40: y(39), y(38), ... and u(39), u(38), ... newest first
+    reg.reset(np.array([ys[::-1][:4]]), np.array([us[::-1][:5]]))
+    for _ in range(50):
+        y = plant.measure()
+        zeta, phi = reg.step(y, np.array([us[-1]]))
+        np.testing.assert_allclose(zeta, theta * phi, rtol=1e-8, atol=1e-11)
+        us.append(rng.normal())
+        plant.actuate(np.array([us[-1]]))

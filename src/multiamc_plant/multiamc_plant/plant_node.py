@@ -1,7 +1,8 @@
 """The plant node: the simulated two-cart plant of the scenario, stepping the loop.
 
-Publishes ``y`` (one per step), ``y_history`` (once, before step 0: the sensor's
-record y(-1..-n)) and, in lock-step mode, ``/clock``; subscribes to ``u``.
+Publishes ``/clock`` (sim time k·Ts, just before y(k)), ``y`` (one per step)
+and ``y_history`` (once, before step 0: the sensor's record y(-1..-n));
+subscribes to ``u``.
 Lock-step: step k+1 starts only when u(k) has arrived. Real-time: a wall-clock
 tick every Ts applies u(k-1) if it has arrived, else holds the last input and
 counts a deadline miss. The run report (misses, y(k)→u(k) latency) is written
@@ -31,7 +32,7 @@ class PlantNode:
         depth = runtime["depth"]
         self.pub_y = node.create_publisher(FLOAT64, "y", depth)
         self.pub_history = node.create_publisher(FLOAT64_ARRAY, "y_history", depth)
-        self.pub_clock = node.create_publisher(CLOCK, "/clock", depth) if runtime["mode"] == "lockstep" else None
+        self.pub_clock = node.create_publisher(CLOCK, "/clock", depth)
         self.inputs: list[tuple[float, float]] = []  # (u(k), arrival time), k = index
         node.create_subscription(FLOAT64, "u", self._on_u, depth)
         self.sent_at: list[float] = []
@@ -50,15 +51,12 @@ class PlantNode:
 
     def expected_subscribers(self) -> list:
         rec, scheme = self.runtime["with_recorder"], self.config.scheme
-        pubs = [(self.pub_y, graph_subscribers("y", scheme, rec)),
-                (self.pub_history, graph_subscribers("y_history", scheme, rec))]
-        if self.pub_clock is not None:
-            pubs.append((self.pub_clock, graph_subscribers("/clock", scheme, rec)))
-        return pubs
+        return [(self.pub_y, graph_subscribers("y", scheme, rec)),
+                (self.pub_history, graph_subscribers("y_history", scheme, rec)),
+                (self.pub_clock, graph_subscribers("/clock", scheme, rec))]
 
     def _publish_step(self, k: int) -> None:
-        if self.pub_clock is not None:
-            self.pub_clock.publish(int(round(k * self.config.sample_time * 1e9)))
+        self.pub_clock.publish(int(round(k * self.config.sample_time * 1e9)))
         y = float(self.plant.measure()[0])
         self.sent_at.append(time.perf_counter())
         self.pub_y.publish(float("nan") if k == self.runtime["inject_fault_at"] else y)  # test facility

@@ -64,4 +64,4 @@ def test_realtime_plant_counts_a_late_u_as_one_deadline_miss():
     report = PlantNode(config, node, _runtime(mode="realtime")).run(Shutdown())
     assert report["mode"] == "realtime" and report["steps"] == 10
     assert report["deadline_misses"] == 1
-    assert "/clock" not in node.published
+    assert node.published["/clock"] == [round(k * 0.1 * 1e9) for k in range(10)]

@@ -52,3 +52,28 @@ def test_appc_supervisor_publishes_no_beta():
     sup.process_ready_steps()
     assert "beta" not in node.published and len(node.published["theta_sigma"]) == 1
     assert len(node.published["diagnostics"][0]) == 4  # k, σ, J_1, θ_1
+
+
+def test_a_restarted_supervisor_places_itself_by_the_clock_and_resumes_from_the_signals():
+    from multiamc_core.simulation import simulate
+    config = load_config(CONFIG)
+    run = simulate(config, "multi-amc", [0.3], ["ideal"], [1], steps=40)
+    y, u = run.y[0], run.u[0]
+    node = FakeNode()
+    sup = SupervisorNode(config, node, dict(RUNTIME_PARAMETERS, resume=True))
+    node.deliver("u", u[18])  # before its first y: belongs to an earlier step
+    node.deliver("y", y[19])  # no /clock before it: cannot be placed, dropped
+    for k in range(20, 32):
+        node.deliver("/clock", round(k * 0.1e9))
+        node.deliver("y", y[k])
+        sup.process_ready_steps()
+        node.deliver("u", u[k])
+        sup.process_ready_steps()
+    steps = [int(d[0]) for d in node.published["diagnostics"]]
+    assert steps == list(range(25, 32))  # steps 20..24 became the filters' history
+    core = build_supervisor(config, "multi-amc", ["ideal"])
+    core.reset(np.array([y[24:20:-1]]), np.array([u[24:19:-1]]))
+    for k in range(25, 32):
+        out = core.step(np.array([y[k]]), np.array([u[k - 1]]))
+        np.testing.assert_array_equal(node.published["beta"][k - 25], out.beta[0])
+        assert node.published["theta_sigma"][k - 25] == out.theta_sigma[0]

@@ -11,7 +11,7 @@ import math
 import signal
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -28,6 +28,7 @@ RUNTIME_PARAMETERS = {
     "settle_time": 0.3,          # s the plant waits after matching, so readers have matched it too
     "command_timeout": 0.05,     # s the real-time controller waits for β(k) after y(k), then holds β
     "inject_fault_at": -1,       # test facility: step at which the node publishes a bad value (-1: never)
+    "resume": False,             # supervisor restarted mid-run: start from the live signals, steps from /clock
 }
 MODES = ("lockstep", "realtime")
 
@@ -196,6 +197,40 @@ class InputGuard:
         return False
 
 
+class CommandSteps:
+    """Places the supervisor's commands (β or θσ) at their steps, using its ``diagnostics``.
+
+    The supervisor publishes diagnostics(k) = [k, ...] before the commands of
+    step k, so the n-th command after a diagnostics message belongs to it; a
+    command that overtakes its diagnostics waits for it. A step that does not
+    follow the previous one announces a new supervisor (a restart): what the
+    old one left unpaired is dropped.
+    """
+
+    def __init__(self):
+        self._steps: deque = deque()     # diagnostics steps still waiting for their command
+        self._unplaced: deque = deque()  # commands that came before their diagnostics
+        self._last: int | None = None
+
+    def on_diagnostics(self, k: int) -> list[tuple[int, object]]:
+        """Note diagnostics(k); return the commands it places, as (step, command)."""
+        if self._last is not None and k != self._last + 1:
+            self._steps.clear()
+            self._unplaced.clear()
+        self._last = k
+        if self._unplaced:
+            return [(k, self._unplaced.popleft())]
+        self._steps.append(k)
+        return []
+
+    def on_command(self, command) -> list[tuple[int, object]]:
+        """Note a command; return it with its step once that is known."""
+        if self._steps:
+            return [(self._steps.popleft(), command)]
+        self._unplaced.append(command)
+        return []
+
+
 def write_report(path: str, report: dict) -> None:
     """Write a node's run report (JSON) if a path was given."""
     if path:
@@ -212,6 +247,8 @@ def graph_subscribers(topic: str, scheme: str, with_recorder: bool) -> int:
         "u": 2,                                   # plant, supervisor
         "beta": 1 if scheme != "appc" else 0,     # controller (mixing schemes)
         "theta_sigma": 1 if scheme == "appc" else 0,  # controller (APPC)
-        "y_ref": 0, "diagnostics": 0, "/clock": 0,
+        "diagnostics": 1,                         # controller (places the commands at their steps)
+        "/clock": 1,                              # supervisor (a restarted one takes its steps from it)
+        "y_ref": 0,
     }[topic]
     return readers + int(with_recorder)

@@ -137,5 +137,5 @@ class GradientEstimators:
         step = s.gain * eps * phi
         if s.dead_zone > 0:
             step = np.where(weighted > s.dead_zone * s.dead_zone, step, 0.0)
-        self.theta = np.clip(self.theta + step, self.lower, self.upper)
+        self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # projection on Ω_i
         return weighted

@@ -27,11 +27,10 @@ class Mixer:
 
     def weights(self, theta) -> np.ndarray:
         """β(θ) for θ of shape (...,) -> (..., N)."""
-        theta = np.clip(np.asarray(theta, dtype=float), self._omega[0], self._omega[1])[..., None]
+        theta = np.minimum(np.maximum(np.asarray(theta, dtype=float), self._omega[0]), self._omega[1])[..., None]
         x2 = np.square((theta - self._centre) / self._half)
-        inside = x2 < 1
         with np.errstate(divide="ignore", invalid="ignore"):
-            log_bump = -1.0 / np.where(inside, 1.0 - x2, 0.0)  # -inf outside the subset
+            log_bump = -1.0 / np.maximum(1.0 - x2, 0.0)  # -inf outside the open subset
             peak = log_bump.max(axis=-1, keepdims=True)
             raw = np.exp(log_bump - peak)
         on_edge = ~np.isfinite(peak[..., 0])

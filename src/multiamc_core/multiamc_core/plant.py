@@ -85,6 +85,7 @@ class SimulatedPlant:
         if self._noisy and randomness is None:
             raise ValueError("a noisy plant needs a RunRandomness source")
         self._delay = np.broadcast_to(np.asarray(disturbance.delay, dtype=int), theta.shape)
+        self._runs = np.arange(theta.size)
         self._pending_u = np.zeros(theta.shape + (int(self._delay.max(initial=0)),))
         self._v_prev = np.zeros(theta.shape)
         self.past_outputs = np.asarray(past_outputs, dtype=float).copy()
@@ -99,7 +100,7 @@ class SimulatedPlant:
         u = np.asarray(u, dtype=float)
         if self._pending_u.shape[-1]:
             buffer = np.concatenate([u[..., None], self._pending_u], axis=-1)
-            delayed = np.take_along_axis(buffer, self._delay[..., None], axis=-1)[..., 0]
+            delayed = buffer[self._runs, self._delay]
             self._pending_u = buffer[..., :-1]
         else:
             delayed = u
@@ -113,4 +114,4 @@ class SimulatedPlant:
         d = self._disturbance
         sigma = np.sqrt(d.variance)
         bound = d.clip_sigma * sigma
-        return np.clip(sigma * self._randomness.standard_normal(), -bound, bound)
+        return np.minimum(np.maximum(sigma * self._randomness.standard_normal(), -bound), bound)

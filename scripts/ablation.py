@@ -14,7 +14,6 @@ report (default results/ablation.md).
 from __future__ import annotations
 
 import argparse
-import copy
 import datetime as _dt
 import subprocess
 import sys
@@ -274,8 +273,8 @@ def summary_table(results, winner) -> list[str]:
 
 def detail_table(r: Result, case: str) -> list[str]:
     from multiamc_core.paper import paper_value
-    lines = [f"| θ* | Multi-AMC RMS | AMC RMS | APPC RMS | paper M/A/P | order (per seed) | conv. Multi-AMC s | conv. AMC s "
-             f"| paper conv. M/A | switches |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| θ* | Multi-AMC RMS | AMC RMS | APPC RMS | paper M/A/P | order (per seed) | conv. Multi-AMC s | conv. AMC s "
+             "| paper conv. M/A | switches |", "|---|---|---|---|---|---|---|---|---|---|"]
     for t in r.thetas:
         m = [r.mean(case, t, sc, "rms") for sc in ("multi-amc", "amc", "appc")]
         paper = [paper_value(case, t, sc) for sc in ("multi-amc", "amc", "appc")]
@@ -375,7 +374,6 @@ def readme_tables(default: Result, chosen: Result, seed: int) -> list[str]:
 
 
 def write_report(path, results, winner, eligible, args, command, wall):
-    from multiamc_core.paper import paper_value
     by_name = {r.variant.name: r for r in results}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     out = [

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 
 import _cli
@@ -86,7 +87,8 @@ def main(argv=None) -> int:
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")
     parser.add_argument("--namespace", default="/multiamc", help="ROS 2 namespace of the graph (default: %(default)s)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
-    parser.add_argument("--out", type=Path, help="output folder (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>)")
+    parser.add_argument("--out", type=Path,
+                        help="output folder (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>_<date-time>)")
     parser.add_argument("--compare", action="store_true",
                         help="run Multi-AMC, AMC and APPC on the scenario and overlay them (OUT/<scheme>/, OUT/figures/)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -96,7 +98,8 @@ def main(argv=None) -> int:
     _cli.require_verified_bank(config, args.accept_failed_checks)
     signal.signal(signal.SIGTERM, _interrupt)
     name = "compare" if args.compare else config.scheme
-    out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{config.theta:g}_seed{config.seed}"
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{config.theta:g}_seed{config.seed}_{stamp}"
     if not args.compare:
         return 1 if run_one(config, overrides, args, out)["failures"] else 0
     from multiamc_bag import read_bag

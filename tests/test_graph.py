@@ -1,5 +1,4 @@
 """The node graph as separate processes: equivalence with the in-process simulation, modes, stop."""
-import os
 
 import numpy as np
 import pytest

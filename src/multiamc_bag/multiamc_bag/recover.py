@@ -14,7 +14,6 @@ import argparse
 import io
 import struct
 import sys
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 

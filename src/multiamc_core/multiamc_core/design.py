@@ -7,7 +7,7 @@ import numpy as np
 from scipy.linalg import eigvals
 
 from .family import AffinePlantFamily
-from .polynomials import add, multiply, pad_left, power_of_linear
+from .polynomials import add, multiply, power_of_linear
 
 # |det| of the column-normalised Sylvester matrix lies in [0, 1] (Hadamard);
 # below this the design equation is numerically singular.

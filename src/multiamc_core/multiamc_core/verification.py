@@ -62,17 +62,8 @@ def theta_grid(lower: float, upper: float, step: float = GRID_STEP) -> np.ndarra
 
 def stable_stretches(theta: np.ndarray, stable: np.ndarray) -> list[tuple[float, float]]:
     """Contiguous runs of ``stable`` on the grid as (first θ, last θ)."""
-    runs, start = [], None
-    for t, s in zip(theta, stable):
-        if s and start is None:
-            start = t
-        if not s and start is not None:
-            runs.append((start, prev))
-            start = None
-        prev = t
-    if start is not None:
-        runs.append((start, theta[-1]))
-    return runs
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], stable.astype(int), [0]])))
+    return [(float(theta[a]), float(theta[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
 
 def blended_closed_loop(config: Config, theta, beta, active, delay: int = 0) -> np.ndarray:

@@ -8,7 +8,7 @@ the first node is created.
 from typing import Callable, Optional
 
 from .api import DEFAULT_DEPTH, Node, Publisher, Subscription, check_depth, check_kind
-from .kinds import CLOCK, FLOAT64, FLOAT64_ARRAY, Kind, as_float, as_float_list, as_tuple, join_ns, split_ns
+from .kinds import FLOAT64, FLOAT64_ARRAY, Kind, as_float, as_float_list, as_tuple, join_ns, split_ns
 from .names import normalize_namespace, resolve_topic, validate_node_name
 
 __all__ = ["RclpyNode"]

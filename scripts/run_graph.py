@@ -34,7 +34,7 @@ def summary_of(config, result, metrics: dict, mode: str, namespace: str) -> dict
 
 
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt  # SIGTERM takes the same path as Ctrl-C: nodes stopped, bag closed
+    raise KeyboardInterrupt  # SIGINT and SIGTERM: nodes stopped, bag closed
 
 
 def run_one(config, overrides, args, out: Path) -> dict:
@@ -96,7 +96,8 @@ def main(argv=None) -> int:
     overrides = scenario_overrides(args)
     config = _cli.load_config_or_exit(args.config, overrides)
     _cli.require_verified_bank(config, args.accept_failed_checks)
-    signal.signal(signal.SIGTERM, _interrupt)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # also when started in the background (SIGINT ignored)
+        signal.signal(signum, _interrupt)
     name = "compare" if args.compare else config.scheme
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{config.theta:g}_seed{config.seed}_{stamp}"

@@ -9,7 +9,8 @@ def install_close_on_signal(recorder, signals=(signal.SIGTERM, signal.SIGINT)) -
     """On each of ``signals``, close ``recorder`` and then do what the signal did before.
 
     The previous handler is chained: a Python handler is called (SIGINT's
-    default raises KeyboardInterrupt), SIG_IGN is honoured, and SIG_DFL (or a
+    default raises KeyboardInterrupt), an ignored signal is left ignored (a
+    process started in the background inherits SIGINT ignored), and SIG_DFL (or a
     handler not installed from Python) is restored and the signal re-raised,
     so the process ends as it would have. A signal arriving inside
     ``recorder.write`` closes the bag right after that write. Call from the
@@ -17,6 +18,8 @@ def install_close_on_signal(recorder, signals=(signal.SIGTERM, signal.SIGINT)) -
     """
     for signum in signals:
         previous = signal.getsignal(signum)
+        if previous is signal.SIG_IGN:
+            continue  # an ignored signal stays ignored: the process goes on, so must the bag
 
         def handler(num, frame, previous=previous):
             recorder.close_soon(lambda: _chain(previous, num, frame))
@@ -25,8 +28,6 @@ def install_close_on_signal(recorder, signals=(signal.SIGTERM, signal.SIGINT)) -
 
 
 def _chain(previous, signum, frame) -> None:
-    if previous is signal.SIG_IGN:
-        return
     if callable(previous):
         previous(signum, frame)
         return

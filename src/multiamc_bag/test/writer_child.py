@@ -4,6 +4,7 @@ Writes y = k, u = -k, theta_sigma = k/2, y_ref = 1, beta = [k, k+1], diagnostics
 and /clock at every step, with the chunk flush interval at 50 ms; prints 'ready' after the first
 step. With 'signals' it installs install_close_on_signal and turns KeyboardInterrupt into exit 130.
 """
+import signal
 import sys
 import time
 
@@ -14,6 +15,7 @@ def main(path, steps, pause, mode):
     rec = BagRecorder(path, "/multiamc", 0.1, {"scheme": "amc", "theta": 0.5, "case": "ideal", "seed": 1,
                                                "steps": steps, "mode": "lock-step"}, flush_interval_s=0.05)
     if mode == "signals":
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C even if started in the background
         install_close_on_signal(rec)
     rec.write("y_history", 0, [0.0, 0.0, 0.0, 0.0])
     for k in range(steps):

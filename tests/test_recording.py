@@ -102,7 +102,7 @@ def test_a_killed_recording_is_recovered(workspace, tmp_path):
             list(reader.messages())
     fixed = recover(bag)
     run = read_bag(fixed, complete=False)
-    assert len(run.y) >= 10  # at least the chunks flushed each second
-    assert list(run.sample_steps["y"]) == list(range(len(run.y)))
+    steps = [int(k) for k in run.sample_steps["y"]]
+    assert len(steps) >= 10 and steps == list(range(len(steps)))  # every flushed chunk, in order, no gap
     with AnyReader([fixed]) as reader:
         assert sum(1 for _ in reader.messages()) > 0

@@ -6,7 +6,7 @@ command at its step k (see :class:`~multiamc_transport.runtime.CommandSteps`);
 pairs y(k) (the k-th message of ``y``) with the command of step k and
 publishes ``u`` = u(k) and ``y_ref`` = y_m(k). A non-finite y or a non-finite or wrong-length command is
 rejected and the last good one used. In real-time mode a command that has not
-come ``command_timeout`` after y(k) is replaced by the last one (and dropped
+come ``command_wait``·Ts after y(k) is replaced by the last one (and dropped
 when it comes late), so the loop stays closed without the supervisor.
 """
 from __future__ import annotations
@@ -46,6 +46,7 @@ class ControllerNode:
         self.last_command = initial_command(config, config.scheme)
         self.command_length = None if self.controller.command == "theta_sigma" else config.bank.size
         self.held_commands = 0
+        self.command_timeout = runtime["command_wait"] * config.sample_time  # s
         self.reference = square_wave(config.steps, config.sample_time, config.reference_low,
                                      config.reference_high, config.reference_period)
         node.create_subscription(FLOAT64, "y", lambda y: self.outputs.append((y, time.monotonic())), depth)
@@ -80,7 +81,7 @@ class ControllerNode:
             if self.guard.accept(self.controller.command, self.step, command, self.command_length):
                 self.last_command = command
             return self.last_command
-        if self.runtime["mode"] == "realtime" and time.monotonic() - arrived > self.runtime["command_timeout"]:
+        if self.runtime["mode"] == "realtime" and time.monotonic() - arrived > self.command_timeout:
             self.held_commands += 1
             return self.last_command
         return None
@@ -105,7 +106,7 @@ class ControllerNode:
 
     def run(self, shutdown) -> None:
         wait_for_subscribers(self.node, self.expected_subscribers(), self.runtime["match_timeout"], shutdown)
-        timeout = self.runtime["command_timeout"] / 2 if self.runtime["mode"] == "realtime" else 0.1
+        timeout = self.command_timeout / 2 if self.runtime["mode"] == "realtime" else 0.1
         while not shutdown.requested:
             self.process_ready_steps()
             self.node.spin_once(timeout)

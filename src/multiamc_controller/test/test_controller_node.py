@@ -60,7 +60,7 @@ def test_a_command_that_overtakes_its_diagnostics_waits_for_them():
 
 
 def test_realtime_holds_beta_without_the_supervisor_then_follows_a_restarted_one():
-    config, node, ctrl = _controller(mode="realtime", command_timeout=0.0)
+    config, node, ctrl = _controller(mode="realtime", command_wait=0.0)
     core = build_controller(config, "multi-amc", 1)
     _command(node, 0, BETAS[1])
     node.deliver("y", 0.5)

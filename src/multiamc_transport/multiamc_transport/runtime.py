@@ -26,7 +26,7 @@ RUNTIME_PARAMETERS = {
     "step_timeout": 10.0,        # s the lock-step plant waits for u(k)
     "depth": 1000,               # keep-last depth of every loop topic
     "settle_time": 0.3,          # s the plant waits after matching, so readers have matched it too
-    "command_timeout": 0.05,     # s the real-time controller waits for β(k) after y(k), then holds β
+    "command_wait": 0.5,         # fraction of Ts the real-time controller waits for β(k) after y(k), then holds β
     "inject_fault_at": -1,       # test facility: step at which the node publishes a bad value (-1: never)
     "resume": False,             # supervisor restarted mid-run: start from the live signals, steps from /clock
 }

@@ -77,3 +77,17 @@ def test_a_restarted_supervisor_places_itself_by_the_clock_and_resumes_from_the_
         out = core.step(np.array([y[k]]), np.array([u[k - 1]]))
         np.testing.assert_array_equal(node.published["beta"][k - 25], out.beta[0])
         assert node.published["theta_sigma"][k - 25] == out.theta_sigma[0]
+
+
+def test_a_wrong_length_or_non_finite_history_is_rejected_and_a_good_one_awaited():
+    config = load_config(CONFIG)
+    node = FakeNode()
+    sup = SupervisorNode(config, node, dict(RUNTIME_PARAMETERS))
+    node.deliver("y_history", (0.1, 0.2, 0.3))
+    node.deliver("y_history", (0.1, float("nan"), 0.3, 0.4))
+    node.deliver("y", 0.0)
+    sup.process_ready_steps()
+    assert node.published["diagnostics"] == [] and sup.guard.rejected["y_history"] == 2
+    node.deliver("y_history", (0.1, 0.2, 0.3, 0.4))
+    sup.process_ready_steps()
+    assert len(node.published["diagnostics"]) == 1

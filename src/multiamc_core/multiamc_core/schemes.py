@@ -17,11 +17,6 @@ from .supervisor import Supervisor, SupervisorOutput
 from .switching import HysteresisSwitch, PerformanceSignals
 
 
-def robust_flags(config: Config, cases) -> np.ndarray:
-    """Per run: True where the case uses the switching signal (15)."""
-    return np.array([config.cases[c].signal == "max_average" for c in cases])
-
-
 def signal_kinds(config: Config, cases) -> np.ndarray:
     """Per run: the name of the case's switching signal (see switching.SIGNALS)."""
     return np.array([config.cases[c].signal for c in cases])

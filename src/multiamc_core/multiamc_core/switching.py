@@ -33,9 +33,8 @@ class PerformanceSignals:
 
     Parameters
     ----------
-    robust : array_like, shape (B,)
-        Per run, either a bool (legacy: True uses (15), False (14)) or the name
-        of a signal in :data:`SIGNALS`.
+    signals : array_like of str, shape (B,)
+        Per run, the name of a signal in :data:`SIGNALS`.
     shape : tuple (B, N)
     warmup : int
         W of ``max_average_warmup`` (samples, ≥ 0).
@@ -43,11 +42,9 @@ class PerformanceSignals:
         λ of ``forgetting``, in (0, 1].
     """
 
-    def __init__(self, robust, shape: tuple[int, int], warmup: int = DEFAULT_WARMUP,
+    def __init__(self, signals, shape: tuple[int, int], warmup: int = DEFAULT_WARMUP,
                  forgetting: float = DEFAULT_FORGETTING):
-        kinds = np.asarray(robust)
-        if kinds.dtype == bool:
-            kinds = np.where(kinds, "max_average", "sum")
+        kinds = np.asarray(signals)
         unknown = set(kinds.tolist()) - set(SIGNALS)
         if unknown:
             raise ValueError(f"unknown switching signal(s) {sorted(unknown)}; expected one of {', '.join(SIGNALS)}")
@@ -57,7 +54,6 @@ class PerformanceSignals:
             raise ValueError(f"forgetting λ must be in (0, 1], got {forgetting!r}")
         self.warmup = int(warmup)
         self.forgetting = float(forgetting)
-        self._kinds = kinds
         self._robust = (kinds == "max_average")[:, None]
         self._warm = (kinds == "max_average_warmup")[:, None]
         self._forget = (kinds == "forgetting")[:, None]

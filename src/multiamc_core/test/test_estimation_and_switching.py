@@ -55,7 +55,7 @@ def test_the_estimator_whose_subset_holds_theta_converges(config):
 
 
 def test_performance_signals_sum_and_max_average():
-    sig = PerformanceSignals([False, True], (2, 1))
+    sig = PerformanceSignals(["sum", "max_average"], (2, 1))
     errors = [0.0, 4.0, 0.0, 1.0]
     outs = [sig.update(np.full((2, 1), e)) for e in errors]
     np.testing.assert_allclose([o[0, 0] for o in outs], [0, 4, 4, 5])  # (14)

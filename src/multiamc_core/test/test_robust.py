@@ -47,11 +47,8 @@ def test_signal_limits_equal_the_printed_signals():
     errors = rng.exponential(size=(50, 2, 3))
     a = PerformanceSignals(["sum", "max_average"], (2, 3))
     b = PerformanceSignals(["forgetting", "max_average_warmup"], (2, 3), warmup=1, forgetting=1.0)
-    c = PerformanceSignals([False, True], (2, 3))  # the legacy boolean form
     for e in errors:
-        ja, jb, jc = a.update(e), b.update(e), c.update(e)
-        np.testing.assert_allclose(ja, jb, rtol=1e-12)
-        np.testing.assert_array_equal(ja, jc)
+        np.testing.assert_allclose(a.update(e), b.update(e), rtol=1e-12)
 
 
 def test_signal_arguments_are_checked():

@@ -68,20 +68,21 @@ def _graph(config, overrides, mode, domain):
     return Graph(config, overrides, mode, "/bench", out, domain_id=domain).run()
 
 
-def bench_graph(config_path, realtime_s: float, fast_realtime_s: float) -> list[str]:
+def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep_repeats: int) -> list[str]:
     lines = ["## Node graph (separate processes, Cyclone DDS on loopback)", "",
              "| run | steps | wall | steps/s | start-up to first step | deadline misses | y→u latency p50 / p99 / max (ms) |",
              "|---|---|---|---|---|---|---|"]
-    runs = [("lock-step, 1,000 steps", "lockstep", {}),
-            (f"real-time Ts = 0.1 s, {realtime_s:g} s", "realtime", {"scenario.duration": realtime_s}),
-            (f"real-time Ts = 10 ms, {fast_realtime_s:g} s", "realtime",
-             {"sample_time": 0.01, "scenario.duration": fast_realtime_s})]
+    runs = [(f"lock-step, 1,000 steps (run {i + 1} of {lockstep_repeats})", "lockstep", {})
+            for i in range(lockstep_repeats)]
+    runs += [(f"real-time Ts = 0.1 s, {realtime_s:g} s", "realtime", {"scenario.duration": realtime_s}),
+             (f"real-time Ts = 10 ms, {fast_realtime_s:g} s", "realtime",
+              {"sample_time": 0.01, "scenario.duration": fast_realtime_s})]
     for i, (label, mode, overrides) in enumerate(runs):
         if overrides.get("scenario.duration", 1) <= 0:
             continue
         config = _cli.load_config_or_exit(config_path, overrides)
         print(f"bench: {label} ...", file=sys.stderr, flush=True)
-        result = _graph(config, overrides, mode, 150 + i)
+        result = _graph(config, overrides, mode, 150 + i % 50)
         rep = result.plant_report
         lat = rep["latency_ms"]
         lines.append(f"| {label} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
@@ -99,6 +100,7 @@ def main(argv=None) -> int:
     parser.add_argument("--sample-runs", type=int, default=12, help="single runs timed for the per-run loop (default 12)")
     parser.add_argument("--realtime-s", type=float, default=300.0, help="real-time run at Ts = 0.1 s, seconds (default 300)")
     parser.add_argument("--fast-realtime-s", type=float, default=60.0, help="real-time run at Ts = 10 ms, seconds (default 60)")
+    parser.add_argument("--lockstep-repeats", type=int, default=3, help="lock-step runs (the machine is noisy; default 3)")
     parser.add_argument("--out", default=str(_cli.ROOT / "results" / "bench.md"))
     args = parser.parse_args(argv)
     config = _cli.load_config_or_exit(args.config)
@@ -110,7 +112,7 @@ def main(argv=None) -> int:
     if args.part in ("all", "graph"):
         if not (_cli.ROOT / "ros2_ws" / "install" / "setup.bash").exists():
             subprocess.run([str(_cli.ROOT / "scripts" / "build")], check=True)
-        lines += bench_graph(args.config, args.realtime_s, args.fast_realtime_s)
+        lines += bench_graph(args.config, args.realtime_s, args.fast_realtime_s, args.lockstep_repeats)
     text = "\n".join(lines)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(text + "\n")

@@ -373,6 +373,21 @@ def readme_tables(default: Result, chosen: Result, seed: int) -> list[str]:
     return out
 
 
+def all_variants_table(results, case: str, thetas) -> list[str]:
+    """Every variant's mean RMS (Multi-AMC / AMC / APPC) and convergence (Multi-AMC / AMC) per θ*."""
+    out = [f"## All variants, {case} case (mean RMS Multi-AMC / AMC / APPC; conv. s Multi-AMC / AMC)", "",
+           "| variant | " + " | ".join(f"θ*={t:g}" for t in thetas) + " |",
+           "|---|" + "---|" * len(thetas)]
+    for r in results:
+        cells = []
+        for t in thetas:
+            m, a, p = (r.mean(case, t, sc, "rms") for sc in ("multi-amc", "amc", "appc"))
+            cm, ca = (r.mean(case, t, sc, "convergence_s") for sc in ("multi-amc", "amc"))
+            cells.append(f"{_f(m)} / {_f(a)} / {_f(p)}; {_f(cm, 1)} / {_f(ca, 1)}")
+        out.append(f"| {r.variant.name} | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
 def write_report(path, results, winner, eligible, args, command, wall):
     by_name = {r.variant.name: r for r in results}
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
@@ -417,27 +432,8 @@ def write_report(path, results, winner, eligible, args, command, wall):
     for r in [winner] + [by_name["default"]] * (winner.variant.name != "default"):
         for case in ("ideal", "noisy"):
             out += [f"### {r.variant.name}: {case} case", "", *detail_table(r, case), ""]
-    out += ["## All variants, noisy case (mean RMS Multi-AMC / AMC / APPC; conv. s Multi-AMC / AMC)", "",
-            "| variant | " + " | ".join(f"θ*={t:g}" for t in args.thetas) + " |",
-            "|---|" + "---|" * len(args.thetas)]
-    for r in results:
-        cells = []
-        for t in args.thetas:
-            m, a, p = (r.mean("noisy", t, sc, "rms") for sc in ("multi-amc", "amc", "appc"))
-            cm, ca = (r.mean("noisy", t, sc, "convergence_s") for sc in ("multi-amc", "amc"))
-            cells.append(f"{_f(m)} / {_f(a)} / {_f(p)}; {_f(cm, 1)} / {_f(ca, 1)}")
-        out.append(f"| {r.variant.name} | " + " | ".join(cells) + " |")
-    out += ["", "## All variants, ideal case (mean RMS Multi-AMC / AMC / APPC; conv. s Multi-AMC / AMC)", "",
-            "| variant | " + " | ".join(f"θ*={t:g}" for t in args.thetas) + " |",
-            "|---|" + "---|" * len(args.thetas)]
-    for r in results:
-        cells = []
-        for t in args.thetas:
-            m, a, p = (r.mean("ideal", t, sc, "rms") for sc in ("multi-amc", "amc", "appc"))
-            cm, ca = (r.mean("ideal", t, sc, "convergence_s") for sc in ("multi-amc", "amc"))
-            cells.append(f"{_f(m)} / {_f(a)} / {_f(p)}; {_f(cm, 1)} / {_f(ca, 1)}")
-        out.append(f"| {r.variant.name} | " + " | ".join(cells) + " |")
-    out.append("")
+    for case in ("noisy", "ideal"):
+        out += all_variants_table(results, case, args.thetas)
     if "default" in by_name:
         out += ["## README section (draft)", "", "### Reproducing the paper", "", README_TEXT, "",
                 *readme_tables(by_name["default"], winner, args.seeds[0])]

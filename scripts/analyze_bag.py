@@ -49,6 +49,8 @@ def summary(run, metrics: dict) -> str:
     ]
     if "deadline_misses" in s:
         lines.append(f"  deadline misses                    : {s['deadline_misses']}")
+    for key, label in (("restarts", "restarted node"), ("failures", "FAILED node")):
+        lines += [f"  {label}: {text}" for text in s.get(key) or []]
     return "\n".join(lines)
 
 

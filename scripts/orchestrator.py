@@ -211,16 +211,24 @@ class Graph:
         finally:
             codes = self.stop()
             node.close()
+            reports = self._reports()
             if self.bag is not None:
+                self.bag.update_scenario(deadline_misses=reports["plant"].get("deadline_misses"),
+                                         restarts=self.restarts, failures=self.failures,
+                                         rejected={n: r.get("rejected", {}) for n, r in reports.items()})
                 self.bag.close()
         wall = time.perf_counter() - started
+        startup = (recording.first_y_at - started) if recording.first_y_at else float("nan")
+        return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures),
+                           list(self.restarts))
+
+    def _reports(self) -> dict[str, dict]:
+        """The run report each node wrote at exit (empty for a node that wrote none)."""
         reports = {}
         for name, package, _ in NODES:
             path = self.report_path(package)
             reports[name] = json.loads(path.read_text()) if path.exists() else {}
-        startup = (recording.first_y_at - started) if recording.first_y_at else float("nan")
-        return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures),
-                           list(self.restarts))
+        return reports
 
     @property
     def bag_path(self) -> Path:

@@ -37,6 +37,8 @@ def test_bag_is_complete_and_its_metrics_equal_the_simulation(workspace, default
     assert out.returncode == 0, out.stderr
     (analysed,) = json.loads((tmp_path / "analysis.json").read_text())
     assert analysed["metrics"]["rms"] == ours["rms"] and analysed["scenario"]["theta"] == 0.2
+    assert analysed["scenario"]["deadline_misses"] == 0 and analysed["scenario"]["restarts"] == []
+    assert "deadline misses                    : 0" in out.stdout
     assert len(list((tmp_path / "fig").glob("*.png"))) == 4
 
 

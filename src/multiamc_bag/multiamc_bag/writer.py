@@ -158,6 +158,15 @@ class BagRecorder:
             self.close()
             then()
 
+    def update_scenario(self, **fields) -> None:
+        """Add what is known only at the end of a run (e.g. deadline misses) to the stored scenario."""
+        if self._writer is None:
+            raise RuntimeError(f"{self.path}: recorder is closed")
+        self.scenario = {**self.scenario, **fields}
+        text = scenario_json(self.scenario)
+        self._writer.set_custom_data(SCENARIO_KEY, text)
+        write_atomically(self.path / SCENARIO_FILE, text + "\n")
+
     def close_soon(self, then: Callable[[], None]) -> None:
         """Close now, or right after the ``write`` in progress (for signal handlers); then call ``then``."""
         if self._busy:

@@ -85,7 +85,7 @@ class Supervisor:
         else:
             sigma = self.switch.update(performance).copy()
         self._k += 1
-        self._performance = performance.copy()
+        self._performance = performance  # a fresh array each step; _output copies it
         return self._output(sigma)
 
     def held(self) -> SupervisorOutput:

@@ -2,129 +2,190 @@
 
 Such a bag has no metadata.yaml and its MCAP file ends inside a record, with
 no summary or footer, so the default readers refuse it. This reads the file
-record by record, keeps every complete record (so every chunk that reached the
-disk, with its schemas and channels), stops at the first truncated one, and
-writes the messages, in file order and byte for byte, into a new bag with a
-fresh metadata.yaml; the scenario comes from the old metadata.yaml or from the
-``scenario.json`` the recorder wrote when it opened the bag.
+with mcap's ``StreamReader`` record by record (a chunk's records come out only
+once the whole chunk has been read and decompressed), keeps every complete
+record (so every chunk that reached the disk, with its schemas and channels),
+stops at the first truncated one, and writes the messages, in file order and
+byte for byte, into a new bag with a fresh metadata.yaml; the scenario comes
+from the old metadata.yaml or from the ``scenario.json`` the recorder wrote
+when it opened the bag.
+
+The heavy modules (mcap, rosbags) are imported inside the functions, so that
+``recover_bag`` installs its signal handlers before it loads them.
 """
 from __future__ import annotations
 
 import argparse
-import io
-import struct
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-
-from mcap.data_stream import ReadDataStream
-from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import breakup_chunk
-from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
-
-from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, close_writer, find_mcap, open_writer, read_metadata
-
-MAGIC = b"\x89MCAP0\r\n"
-_HEAD = struct.Struct("<BQ")
 
 
 @dataclass
 class Salvage:
     """What the records of an MCAP file that reached the disk hold."""
 
-    schemas: dict[int, Schema] = field(default_factory=dict)
-    channels: dict[int, Channel] = field(default_factory=dict)
-    messages: list[Message] = field(default_factory=list)
+    schemas: dict = field(default_factory=dict)  # id -> mcap.records.Schema
+    channels: dict = field(default_factory=dict)  # id -> mcap.records.Channel
+    messages: list = field(default_factory=list)  # mcap.records.Message, in file order
     truncated_at: int | None = None  # byte offset of the first incomplete record; None if the file is whole
+    reason: str = ""  # why reading stopped there
 
 
 def salvage(mcap_path: Path) -> Salvage:
-    """Every complete schema, channel and message record of an MCAP file, in file order."""
+    """Every complete schema, channel and message record of an MCAP file, in file order.
+
+    Raises
+    ------
+    BagError
+        The file does not start with the MCAP magic.
+    """
+    import struct
+
+    import zstandard
+    from mcap.exceptions import InvalidMagic, McapError
+    from mcap.records import Channel, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    from .storage import BagError
+
+    mcap_path = Path(mcap_path)
     found = Salvage()
+    size = mcap_path.stat().st_size
     with open(mcap_path, "rb") as f:
-        if f.read(len(MAGIC)) != MAGIC:
-            raise BagError(f"{mcap_path}: not an MCAP file (bad magic)")
+        # No record can be longer than the file: a length beyond it is a torn header.
+        reader = StreamReader(f, validate_crcs=True, record_size_limit=size)
+        records = reader.records  # a generator (property)
+        good = 0  # end of the last complete record
         while True:
-            offset = f.tell()
-            head = f.read(_HEAD.size)
-            if len(head) < _HEAD.size:
-                found.truncated_at = offset
+            try:
+                record = next(records)
+            except StopIteration:
                 return found
-            opcode, length = _HEAD.unpack(head)
-            body = f.read(length)
-            if len(body) < length:
-                found.truncated_at = offset
+            except InvalidMagic as exc:
+                if good == 0:
+                    raise BagError(f"{mcap_path}: not an MCAP file ({exc})") from None
+                found.truncated_at, found.reason = good, f"bad end magic ({exc})"
                 return found
-            if opcode == Opcode.FOOTER:
+            except (McapError, struct.error, zstandard.ZstdError, ValueError, UnicodeDecodeError,
+                    MemoryError) as exc:  # EndOfFile, a short read, a torn chunk
+                if good == 0:
+                    raise BagError(f"{mcap_path}: not an MCAP file ({type(exc).__name__}: {exc})") from None
+                found.truncated_at, found.reason = good, f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
                 return found
-            for record in _records(opcode, body):
-                _keep(found, record)
+            good = f.tell()
+            if isinstance(record, Schema):
+                found.schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel):
+                found.channels.setdefault(record.id, record)
+            elif isinstance(record, Message):
+                found.messages.append(record)
+            elif isinstance(record, Footer):
+                return found
 
 
-def _records(opcode: int, body: bytes):
-    stream = ReadDataStream(io.BytesIO(body))
-    if opcode == Opcode.CHUNK:
-        return breakup_chunk(Chunk.read(stream))
-    if opcode == Opcode.SCHEMA:
-        return [Schema.read(stream)]
-    if opcode == Opcode.CHANNEL:
-        return [Channel.read(stream)]
-    if opcode == Opcode.MESSAGE:
-        return [Message.read(stream, len(body))]
-    return []
+def _rihs01(schema) -> str:
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
+    from .storage import BagError
 
-def _keep(found: Salvage, record) -> None:
-    if isinstance(record, Schema):
-        found.schemas.setdefault(record.id, record)
-    elif isinstance(record, Channel):
-        found.channels.setdefault(record.id, record)
-    elif isinstance(record, Message):
-        found.messages.append(record)
-
-
-def _rihs01(schema: Schema) -> str:
     if schema.encoding != "ros2msg":
         raise BagError(f"schema {schema.name!r}: encoding {schema.encoding!r} not supported (only ros2msg)")
     store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(schema.data.decode(), schema.name))
-    return store.hash_rihs01(schema.name)
+    try:
+        store.register(get_types_from_msg(schema.data.decode(), schema.name))
+        return store.hash_rihs01(schema.name)
+    except Exception as exc:  # rosbags raises several types for a message definition it cannot parse
+        raise BagError(f"schema {schema.name!r}: cannot be parsed ({type(exc).__name__}: {exc})") from None
 
 
-def _custom_data(bag: Path) -> dict[str, str]:
-    info = read_metadata(bag)
-    if info is not None and info.get("custom_data"):
-        return dict(info["custom_data"])
+def _custom_data(bag: Path, warn) -> dict[str, str]:
+    from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, read_metadata
+
+    try:
+        info = read_metadata(bag)
+    except (BagError, UnicodeDecodeError, OSError) as exc:
+        warn(f"{bag}/metadata.yaml is unreadable ({exc}); taking the scenario from {SCENARIO_FILE}")
+        info = None
+    if isinstance(info, dict) and isinstance(info.get("custom_data"), dict) and info["custom_data"]:
+        return {str(k): str(v) for k, v in info["custom_data"].items()}
     sidecar = bag / SCENARIO_FILE
-    return {SCENARIO_KEY: sidecar.read_text(encoding="utf-8").strip()} if sidecar.is_file() else {}
+    if not sidecar.is_file():
+        return {}
+    try:
+        return {SCENARIO_KEY: sidecar.read_text(encoding="utf-8").strip()}
+    except (UnicodeDecodeError, OSError) as exc:
+        warn(f"{sidecar} is unreadable ({exc}); the recovered bag has no scenario")
+        return {}
 
 
-def recover(path, out=None) -> Path:
+def bag_mcap(path) -> Path:
+    """The one .mcap file of the bag directory ``path``; a BagError says plainly what else ``path`` is."""
+    from .storage import BagError
+
+    bag = Path(path)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such file or directory")
+    if not bag.is_dir():
+        if bag.suffix == ".mcap":
+            raise BagError(f"{bag}: a bare .mcap file, not a bag directory (a rosbag2 bag is a directory "
+                           "holding metadata.yaml and its .mcap file)")
+        raise BagError(f"{bag}: not a bag directory (a file)")
+    files = sorted(p for p in bag.glob("*.mcap") if p.is_file())
+    if not files:
+        raise BagError(f"{bag}: not a bag directory (no .mcap file in it)")
+    if len(files) > 1:
+        raise BagError(f"{bag}: {len(files)} .mcap files; a multiamc bag has one")
+    return files[0]
+
+
+def recover(path, out=None, warn=None) -> Path:
     """Write a readable copy of the bag ``path`` holding every message that reached the disk.
 
     Parameters
     ----------
     path : path-like
-        Bag directory (with its .mcap; metadata.yaml may be missing).
+        Bag directory (with its .mcap; metadata.yaml may be missing or damaged).
     out : path-like, optional
-        New bag directory; default ``<path>.recovered``. Never overwritten.
+        New bag directory; default ``<path>.recovered``. Never overwritten. If
+        the recovery fails or is interrupted, nothing is left there.
+    warn : callable, optional
+        Called with a one-line message for what is recovered with a loss
+        (e.g. an unreadable metadata.yaml); default: ignored.
 
     Returns
     -------
     Path
         ``out``.
+
+    Raises
+    ------
+    BagError
+        Not a bag directory, not an MCAP file, a message without its channel, a non-ros2msg schema.
+    FileExistsError
+        ``out`` exists.
     """
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, close_writer, open_writer
+
+    warn = warn or (lambda message: None)
     bag = Path(path)
+    mcap = bag_mcap(bag)
     out = bag.with_name(bag.name + ".recovered") if out is None else Path(out)
-    if out.exists():
+    if out.exists() or out.is_symlink():
         raise FileExistsError(f"{out}: already exists; not overwriting")
-    found = salvage(find_mcap(bag))
-    custom = _custom_data(bag)
+    found = salvage(mcap)
+    custom = _custom_data(bag, warn)
     for message in found.messages:
         if message.channel_id not in found.channels:
             raise BagError(f"{bag}: message on channel {message.channel_id}, which has no channel record")
+    for channel in found.channels.values():
+        if channel.schema_id not in found.schemas:
+            raise BagError(f"{bag}: channel {channel.topic!r} refers to schema {channel.schema_id}, which has no record")
+    hashes = {sid: _rihs01(schema) for sid, schema in found.schemas.items()
+              if any(c.schema_id == sid for c in found.channels.values())}
     writer = open_writer(out, custom)
     try:
         connections = {}
@@ -132,27 +193,35 @@ def recover(path, out=None) -> Path:
             schema = found.schemas[channel.schema_id]
             qos = parse_qos(channel.metadata.get("offered_qos_profiles", ""))
             connections[cid] = writer.add_connection(
-                channel.topic, schema.name, msgdef=schema.data.decode(), rihs01=_rihs01(schema),
+                channel.topic, schema.name, msgdef=schema.data.decode(), rihs01=hashes[channel.schema_id],
                 serialization_format=channel.message_encoding, offered_qos_profiles=qos)
         for message in found.messages:
             writer.write(connections[message.channel_id], message.log_time, message.data)
-    except BaseException:
-        writer.abort()
+        close_writer(writer)
+        if SCENARIO_KEY in custom:
+            (out / SCENARIO_FILE).write_text(custom[SCENARIO_KEY] + "\n", encoding="utf-8")
+    except BaseException:  # an error or a signal: leave no half-written bag behind
+        try:
+            writer.abort()
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
         raise
-    close_writer(writer)
-    if SCENARIO_KEY in custom:
-        (out / SCENARIO_FILE).write_text(custom[SCENARIO_KEY] + "\n", encoding="utf-8")
     return out
 
 
 def message_counts(path) -> dict[str, int]:
     """Messages per topic in the metadata.yaml of a (recovered) bag."""
+    from .storage import read_metadata
+
     info = read_metadata(Path(path)) or {}
     return {t["topic_metadata"]["name"]: t["message_count"] for t in info.get("topics_with_message_count", [])}
 
 
 def main(argv=None) -> int:
-    """``recover_bag BAG [--out DIR]``."""
+    """``recover_bag BAG [--out DIR]``; exit 0 recovered, 1 not recoverable, 2 bad usage, 130/143 signal."""
+    from .signals import exit_on_signals
+
+    exit_on_signals("recover_bag")
     parser = argparse.ArgumentParser(
         prog="recover_bag",
         description="Rebuild a readable rosbag2 (MCAP) bag from one whose writer was killed: keeps every "
@@ -161,17 +230,34 @@ def main(argv=None) -> int:
     parser.add_argument("bag", help="bag directory (holding one .mcap file)")
     parser.add_argument("--out", help="directory of the recovered bag (default: BAG.recovered); must not exist")
     args = parser.parse_args(argv)
-    try:
-        out = recover(args.bag, args.out)
-    except (BagError, FileExistsError, OSError) as exc:
-        print(f"recover_bag: error: {exc}", file=sys.stderr)
+
+    from .outputs import OutputPathError, check_output_dir
+    from .storage import SCENARIO_FILE, BagError
+
+    def error(message: str) -> int:
+        print(f"recover_bag: error: {message}", file=sys.stderr)
         return 1
-    counts = message_counts(out)
+
+    def warn(message: str) -> None:
+        print(f"recover_bag: warning: {message}", file=sys.stderr)
+
+    bag = Path(args.bag)
+    out = Path(args.out) if args.out else bag.with_name(bag.name + ".recovered")
+    try:
+        bag_mcap(bag)
+        check_output_dir(out, "--out" if args.out else "", new=True)
+        out = recover(bag, out, warn=warn)
+        counts = message_counts(out)
+    except (BagError, OutputPathError, FileExistsError) as exc:
+        return error(str(exc))
+    except OSError as exc:
+        return error(f"{exc.filename or bag}: {exc.strerror or exc}")
     print(f"recovered {sum(counts.values())} messages into {out}")
     for topic, n in counts.items():
         print(f"  {topic}: {n}")
     if not (out / SCENARIO_FILE).is_file():
-        print("  warning: no scenario found (no metadata.yaml custom_data, no scenario.json)", file=sys.stderr)
+        warn("no scenario found (no metadata.yaml custom_data, no scenario.json); "
+             "analyze_bag cannot analyse the recovered bag")
     return 0
 
 

@@ -25,7 +25,8 @@ def _label(run, runs) -> str:
 def _title(runs) -> str:
     s = runs[0].scenario
     case = {"ideal": "ideal case", "noisy": "unmodeled dynamics (noise + delay)"}.get(s.get("case"), s.get("case"))
-    return f"{case}, θ* = {s.get('theta'):g} N/m"
+    theta = s.get("theta")
+    return f"{case}, θ* = {theta:g} N/m" if theta is not None else f"{case}, θ* not recorded"
 
 
 def plot_runs(runs, out_dir, stem: str | None = None, dpi: int = 120) -> list[Path]:
@@ -52,7 +53,8 @@ def plot_runs(runs, out_dir, stem: str | None = None, dpi: int = 120) -> list[Pa
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     s = runs[0].scenario
-    stem = stem or f"theta{s.get('theta'):g}_{s.get('case')}"
+    theta = s.get("theta")
+    stem = stem or f"theta{'unknown' if theta is None else format(theta, 'g')}_{s.get('case')}"
     title = _title(runs)
     paths = [_output(runs, title, out / f"{stem}_output.png", dpi), _theta(runs, title, out / f"{stem}_theta.png", dpi)]
     mixing = [r for r in runs if r.beta is not None]

@@ -6,18 +6,20 @@ time that is not a whole number of steps is an error.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from multiamc_core.metrics import convergence_time, diverged, rms_error, switch_count
+from multiamc_core.metrics import RMS_WINDOW_S, convergence_time, diverged, rms_error, switch_count
 
-from .storage import SCENARIO_KEY, BagError, read_metadata
+from .storage import METADATA_FILE, SCENARIO_KEY, BagError, read_metadata
 from .writer import HISTORY_TOPIC, full_topic, sample_time_ns
 
 SCALAR_TOPICS = ("y", "u", "y_ref", "theta_sigma")
+MAX_STEPS = 100_000_000  # a sanity bound: a step number beyond it is a corrupt log time, not a run
 
 
 @dataclass
@@ -85,30 +87,122 @@ class RecordedRun:
         return full_topic(self.scenario.get("namespace", "/"), name)
 
 
-def load_scenario(bag: Path) -> dict:
-    """The scenario stored in a bag's metadata.yaml."""
+SCHEMES = ("multi-amc", "amc", "appc")
+
+
+def recover_hint(bag: Path) -> str:
+    """The command that rebuilds ``bag`` (a working one: the console script or the repository's script)."""
+    recovered = bag.with_name(bag.name + ".recovered")
+    if recovered.is_dir():
+        return f"a recovered copy exists: analyse {recovered}"
+    return (f"rebuild it with: ros2 run multiamc_bag recover_bag {bag} (or, in the multiamc repository, "
+            f".venv/bin/python scripts/recover_bag.py {bag})")
+
+
+def bag_directory(path) -> Path:
+    """``path`` as a bag directory; a BagError says plainly what it is otherwise.
+
+    A bag directory holds ``metadata.yaml`` and one ``.mcap`` file. A
+    directory holding an ``.mcap`` but no metadata.yaml is a bag whose writer
+    did not finish (the error says how to rebuild it).
+    """
+    bag = Path(path)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such file or directory")
     if not bag.is_dir():
-        raise BagError(f"{bag}: no such bag directory")
-    info = read_metadata(bag)
-    if info is None:
-        raise BagError(f"{bag}: no metadata.yaml (if its writer was killed, run: recover_bag {bag})")
-    text = (info.get("custom_data") or {}).get(SCENARIO_KEY)
+        if bag.suffix == ".mcap":
+            raise BagError(f"{bag}: a bare .mcap file, not a bag directory (a rosbag2 bag is a directory "
+                           "holding metadata.yaml and its .mcap file)")
+        raise BagError(f"{bag}: not a bag directory (a file)")
+    has_meta = (bag / METADATA_FILE).is_file()
+    mcaps = [p for p in bag.glob("*.mcap") if p.is_file()]
+    if not has_meta:
+        if not mcaps:
+            raise BagError(f"{bag}: not a bag directory (no metadata.yaml, no .mcap file)")
+        if all(p.stat().st_size == 0 for p in mcaps):
+            raise BagError(f"{bag}: no metadata.yaml and an empty .mcap file: nothing was recorded")
+        raise BagError(f"{bag}: no metadata.yaml: its recording was not closed (writer killed?); "
+                       + recover_hint(bag))
+    return bag
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def validate_scenario(scenario, where: str) -> dict:
+    """The scenario read from a bag, checked field by field; BagError naming ``where`` and the field."""
+    if not isinstance(scenario, dict):
+        raise BagError(f"{where}: the scenario is {type(scenario).__name__}, expected a JSON object")
+
+    def bad(key, rule):
+        raise BagError(f"{where}: scenario field {key!r} {rule}, got {scenario.get(key)!r}")
+
+    for key in ("sample_time", "namespace", "scheme"):
+        if key not in scenario:
+            raise BagError(f"{where}: the scenario lacks {key!r}")
+    if not _number(scenario["sample_time"]) or scenario["sample_time"] <= 0:
+        bad("sample_time", "must be a positive number of seconds")
+    try:
+        sample_time_ns(float(scenario["sample_time"]))
+    except ValueError:
+        bad("sample_time", "must be a whole number of nanoseconds")
+    if not isinstance(scenario["namespace"], str) or not scenario["namespace"].startswith("/"):
+        bad("namespace", "must be an absolute ROS namespace (a string starting with '/')")
+    if scenario["scheme"] not in SCHEMES:
+        bad("scheme", f"must be one of {', '.join(SCHEMES)}")
+    if "steps" in scenario and not (isinstance(scenario["steps"], int) and not isinstance(scenario["steps"], bool)
+                                    and 0 <= scenario["steps"] <= MAX_STEPS):
+        bad("steps", f"must be a whole number in 0..{MAX_STEPS}")
+    for key in ("theta",):
+        if scenario.get(key) is not None and not _number(scenario[key]):
+            bad(key, "must be a finite number")
+    for key in ("seed", "deadline_misses"):
+        if scenario.get(key) is not None and not (isinstance(scenario[key], int) and not isinstance(scenario[key], bool)):
+            bad(key, "must be a whole number")
+    for key in ("case", "mode"):
+        if scenario.get(key) is not None and not isinstance(scenario[key], str):
+            bad(key, "must be a string")
+    for key in ("restarts", "failures"):
+        value = scenario.get(key)
+        if value is not None and not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+            bad(key, "must be a list of strings")
+    return scenario
+
+
+def load_scenario(bag: Path) -> dict:
+    """The scenario stored in a bag's metadata.yaml, validated (BagError naming the field otherwise)."""
+    bag = bag_directory(bag)
+    meta = bag / METADATA_FILE
+    try:
+        info = read_metadata(bag)
+    except UnicodeDecodeError as exc:
+        raise BagError(f"{meta}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start}); "
+                       "not a rosbag2 metadata file") from None
+    except OSError as exc:
+        raise BagError(f"{meta}: cannot be read ({exc.strerror or exc})") from None
+    if not isinstance(info, dict):
+        raise BagError(f"{meta}: not a rosbag2 metadata file (no rosbag2_bagfile_information mapping)")
+    custom = info.get("custom_data") or {}
+    if not isinstance(custom, dict):
+        raise BagError(f"{meta}: custom_data is not a mapping; not a multiamc recording")
+    text = custom.get(SCENARIO_KEY)
     if text is None:
-        raise BagError(f"{bag}/metadata.yaml: no custom_data[{SCENARIO_KEY!r}]; not a multiamc recording")
+        raise BagError(f"{meta}: no custom_data[{SCENARIO_KEY!r}]; not a multiamc recording")
+    if not isinstance(text, str):
+        raise BagError(f"{meta}: custom_data[{SCENARIO_KEY!r}] is not a string")
     try:
         scenario = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise BagError(f"{bag}/metadata.yaml: custom_data[{SCENARIO_KEY!r}] is not JSON ({exc})") from None
-    for key in ("sample_time", "namespace", "scheme"):
-        if key not in scenario:
-            raise BagError(f"{bag}/metadata.yaml: the scenario lacks {key!r}")
-    return scenario
+        raise BagError(f"{meta}: custom_data[{SCENARIO_KEY!r}] is not JSON ({exc})") from None
+    return validate_scenario(scenario, f"{meta}: custom_data[{SCENARIO_KEY!r}]")
 
 
 def _read_messages(bag: Path, scenario: dict, ts_ns: int) -> dict[str, tuple[list, list]]:
     """Per relative topic: (steps, decoded values) in bag order."""
     names = {full_topic(scenario["namespace"], t): t for t in (*SCALAR_TOPICS, "beta", "diagnostics", HISTORY_TOPIC, "/clock")}
     out: dict[str, tuple[list, list]] = {}
+    limit = min(MAX_STEPS, 2 * int(scenario.get("steps", MAX_STEPS)) + 1000)
     try:
         with AnyReader([bag]) as reader:
             connections = [c for c in reader.connections if c.topic in names]
@@ -117,19 +211,26 @@ def _read_messages(bag: Path, scenario: dict, ts_ns: int) -> dict[str, tuple[lis
                 step, rest = divmod(stamp, ts_ns)
                 if rest:
                     raise BagError(f"{bag}: {connection.topic}: log time {stamp} ns is not a whole step of {ts_ns} ns")
-                msg = reader.deserialize(raw, connection.msgtype)
-                if topic == "/clock":
-                    value = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-                else:
-                    value = msg.data
+                if step > limit:
+                    raise BagError(f"{bag}: {connection.topic}: log time {stamp} ns is step {step}, far beyond the "
+                                   f"scenario's {scenario.get('steps')} steps")
+                try:
+                    msg = reader.deserialize(raw, connection.msgtype)
+                    if topic == "/clock":
+                        value = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+                    else:
+                        value = msg.data
+                except Exception as exc:  # a foreign type or a damaged payload
+                    raise BagError(f"{bag}: {connection.topic}: a message cannot be decoded as "
+                                   f"{connection.msgtype} ({type(exc).__name__}: {exc})") from None
                 steps, values = out.setdefault(topic, ([], []))
                 steps.append(step)
                 values.append(value)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for damaged files
-        raise BagError(f"{bag}: cannot be read ({type(exc).__name__}: {exc}); "
-                       f"if its writer was killed, run: recover_bag {bag}") from None
+        raise BagError(f"{bag}: cannot be read ({type(exc).__name__}: {exc}); if its writer was killed, "
+                       + recover_hint(bag)) from None
     return out
 
 
@@ -172,7 +273,10 @@ def read_bag(path, complete: bool = True) -> RecordedRun:
         return sizes.pop() if sizes else None
 
     def scalar(topic: str) -> np.ndarray:
-        return _place(*msgs.get(topic, ([], [])), k, None)
+        try:
+            return _place(*msgs.get(topic, ([], [])), k, None)
+        except (TypeError, ValueError) as exc:
+            raise BagError(f"{bag}: {full_topic(scenario['namespace'], topic)}: not numbers ({exc})") from None
 
     n_beta = width("beta")
     beta = None if n_beta is None else _place(*msgs["beta"], k, n_beta)
@@ -251,22 +355,131 @@ def check_complete(run: RecordedRun) -> None:
         raise BagError(f"{run.path}: {run.topic(HISTORY_TOPIC)}: expected one message, found {n_history}")
 
 
-def run_metrics(run: RecordedRun) -> dict:
-    """The metrics of SPEC §1.7, computed as the in-process simulation does.
+@dataclass
+class Completeness:
+    """How much of the run a bag holds.
+
+    Attributes
+    ----------
+    complete : bool
+        ``check_complete`` passes.
+    problem : str or None
+        Its first complaint (topic and step) when not complete.
+    expected_steps : int
+        The scenario's steps (the steps recorded when it does not say).
+    held_steps : int
+        P: every loop topic has exactly one good sample at each step 0..P-1
+        (the prefix the metrics of an incomplete run are computed over).
+    last_step : int
+        The last step recorded on any loop topic (-1: none).
+    """
+
+    complete: bool
+    problem: str | None
+    expected_steps: int
+    held_steps: int
+    last_step: int
+
+
+def completeness(run: RecordedRun) -> Completeness:
+    """What part of the run ``run`` (read with ``complete=False``) holds; never raises for a damaged run."""
+    expected = int(run.scenario.get("steps", run.steps))
+    try:
+        check_complete(run)
+        problem = None
+    except BagError as exc:
+        problem = str(exc)
+    held = min(expected, run.steps)
+    for topic in loop_topics(run):
+        steps = run.sample_steps.get(topic)
+        if steps is None or steps.size == 0:
+            held = 0
+            break
+        counts = np.bincount(steps, minlength=held + 1)[:held]
+        bad = np.flatnonzero(counts != 1)
+        if bad.size:
+            held = int(bad[0])
+    ts_ns = sample_time_ns(run.sample_time)
+    if run.clock is not None and held:
+        wrong = np.flatnonzero(run.clock[:held] != np.arange(held) * ts_ns)
+        held = int(wrong[0]) if wrong.size else held
+    wrong = np.flatnonzero(run.diagnostics_k[:held] != np.arange(held))
+    held = int(wrong[0]) if wrong.size else held
+    return Completeness(complete=problem is None, problem=problem, expected_steps=expected, held_steps=held,
+                        last_step=run.steps - 1)
+
+
+def _finite(value):
+    """A float, or None if it is NaN or infinite (strict JSON has neither)."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
+    """The metrics of SPEC §1.7, computed as the in-process simulation does, over steps the bag holds.
+
+    For a complete run: over the whole run. For an incomplete one (``held`` =
+    ``completeness(run)``, computed if not given) no metric is computed over a
+    step the bag lacks: the RMS over the first 50 s only if all those steps are
+    held, the metrics that need the end of the run (convergence time, switches,
+    final σ and θσ) are None, and the ``*_held`` values describe the held prefix
+    0..P-1 instead. Every float is finite or None.
 
     Returns
     -------
     dict
-        rms (m, y - y_m over the first 50 s), convergence_s (s; None for APPC),
-        switches (σ changes; None unless multi-amc), final_sigma (1-based; None
-        for APPC), final_theta_sigma (N/m), diverged (bool).
+        complete (bool), steps_held (P), rms (m, y - y_m over the first 50 s),
+        convergence_s (s; None for APPC), switches (σ changes; None unless
+        multi-amc), final_sigma (1-based; None for APPC or when not a valid σ),
+        final_theta_sigma (N/m), diverged (bool; None when the held steps did not
+        diverge but the run is incomplete); for an incomplete run also
+        held_s (P·Ts), rms_held (RMS over the held steps of the 50 s window,
+        None if P = 0), switches_held, last_sigma, last_theta_sigma (at step P-1),
+        diverged_held.
     """
     ts = run.sample_time
+    held = completeness(run) if held is None else held
+    window = int(round(RMS_WINDOW_S / ts))
+    p = run.steps if held.complete else held.held_steps
+
+    def rms(n):
+        return None if n <= 0 else _finite(rms_error(run.y[:n], run.y_ref[:n], ts, window_s=n * ts))
+
+    def sigma_at(k):
+        if run.sigma is None or k < 0 or run.sigma[k] < 0:
+            return None
+        return int(run.sigma[k]) + 1
+
+    def switches(n):
+        if run.scheme != "multi-amc" or run.sigma is None or n <= 0 or (run.sigma[:n] < 0).any():
+            return None
+        return int(switch_count(run.sigma[:n]))
+
+    diverged_held = bool(diverged(run.y[:p])) if p else False
+    if held.complete:
+        return {
+            "complete": True,
+            "steps_held": run.steps,
+            "rms": rms(min(window, run.steps)),
+            "convergence_s": None if run.beta is None else _finite(convergence_time(run.beta[None], ts)[0]),
+            "switches": switches(run.steps),
+            "final_sigma": sigma_at(run.steps - 1),
+            "final_theta_sigma": _finite(run.theta_sigma[-1]) if run.steps else None,
+            "diverged": diverged_held,
+        }
     return {
-        "rms": float(rms_error(run.y, run.y_ref, ts)),
-        "convergence_s": None if run.beta is None else float(convergence_time(run.beta[None], ts)[0]),
-        "switches": int(switch_count(run.sigma)) if run.scheme == "multi-amc" and run.sigma is not None else None,
-        "final_sigma": None if run.sigma is None or run.steps == 0 else int(run.sigma[-1]) + 1,
-        "final_theta_sigma": float(run.theta_sigma[-1]) if run.steps else None,
-        "diverged": bool(diverged(run.y)),
+        "complete": False,
+        "steps_held": p,
+        "rms": rms(window) if p >= window else None,
+        "convergence_s": None,
+        "switches": None,
+        "final_sigma": None,
+        "final_theta_sigma": None,
+        "diverged": True if diverged_held else None,
+        "held_s": p * ts,
+        "rms_held": rms(min(p, window)),
+        "switches_held": switches(p),
+        "last_sigma": sigma_at(p - 1),
+        "last_theta_sigma": _finite(run.theta_sigma[p - 1]) if p else None,
+        "diverged_held": diverged_held,
     }

@@ -8,6 +8,9 @@ from pathlib import Path
 # The per-step matrices are tiny: BLAS threads only add overhead. Must precede numpy.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from multiamc_bag.outputs import OutputPathError, check_output_dir, check_output_file  # noqa: E402 (stdlib only)
+from multiamc_bag.signals import exit_on_signals  # noqa: E402,F401 (stdlib only; re-exported for the scripts)
+
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG = ROOT / "config" / "two_cart.yaml"
 
@@ -16,6 +19,33 @@ def fail(message: str, code: int = 2):
     """Print an error to stderr and exit."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def require_output_file(path, flag: str) -> Path:
+    """Check, before any work, that the output file ``path`` (from ``flag``) can be written; else exit 2.
+
+    Missing parent folders are created; the file itself is created and removed
+    (or, if it exists, opened for appending). The error is one line naming the
+    flag and the path, e.g. ``error: --csv /proc/x/out.csv: cannot create folder /proc/x (...)``.
+    """
+    try:
+        return check_output_file(path, flag)
+    except OutputPathError as exc:
+        fail(str(exc))
+
+
+def require_output_dir(path, flag: str, new: bool = False) -> Path:
+    """Check, before any work, that files can be written in the folder ``path`` (from ``flag``); else exit 2.
+
+    ``new=False``: the folder may exist (created if missing; a probe file is
+    written and removed in it). ``new=True``: it must not exist yet (its
+    parents are created; it is created and removed). One-line error naming the
+    flag and the path, e.g. ``error: --out runs/x: is a file, expected a folder``.
+    """
+    try:
+        return check_output_dir(path, flag, new=new)
+    except OutputPathError as exc:
+        fail(str(exc))
 
 
 def load_config_or_exit(path, overrides=None):

@@ -2,53 +2,113 @@
 """Offline analysis of recorded runs (rosbag2/MCAP bags written by multiamc_bag).
 
 For each bag: check that it is complete (one sample per step on every loop
-topic; otherwise exit 1 naming the topic and step), print its scenario and the
-metrics of SPEC §1.7 -- RMS of e = y - y_m over the first 50 s, convergence
-time to the final controller (Multi-AMC, AMC), switches of σ (Multi-AMC),
-final σ and θσ, deadline misses (real-time runs) -- and draw the paper's
-figures (y vs y_m, θσ(t), β_1..β_4 and β_5..β_7) for each θ* and case, with the
-bags of that scenario overlaid (Multi-AMC solid, AMC dash-dotted, APPC dashed).
+topic), print its scenario and the metrics of SPEC §1.7 -- RMS of e = y - y_m
+over the first 50 s, convergence time to the final controller (Multi-AMC,
+AMC), switches of σ (Multi-AMC), final σ and θσ, deadline misses (real-time
+runs) -- and draw the paper's figures (y vs y_m, θσ(t), β_1..β_4 and β_5..β_7)
+for each θ* and case, with the bags of that scenario overlaid (Multi-AMC solid,
+AMC dash-dotted, APPC dashed).
 
-A bag whose writer was killed must first be rebuilt: recover_bag BAG.
+An incomplete bag (a recovered one, a run that was stopped, a missing sample)
+is analysed over the steps it holds: the output says it is incomplete and where
+it ends, the RMS over the first 50 s is given only if all those steps are
+there (otherwise n/a, and the RMS over the steps held is printed beside it),
+and the metrics that need the end of the run are n/a. A bag that cannot be
+read is reported in one line; the others are still analysed.
+
+Exit status: 0 every bag complete and analysed; 1 some bag incomplete or
+unreadable (the rest analysed); 2 bad usage or an unwritable --json/--out;
+130/143 interrupted by Ctrl-C/SIGTERM.
+
+A bag whose recorder was killed (no metadata.yaml) is first rebuilt with
+``scripts/recover_bag.py BAG`` (or ``ros2 run multiamc_bag recover_bag BAG``).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import sys
 from collections import defaultdict
 from pathlib import Path
 
 import _cli
 
+_cli.exit_on_signals("analyze_bag.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
+
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directories (metadata.yaml + .mcap)")
-    parser.add_argument("--out", help="folder for the figures (default: figures/ next to the first bag)")
+    parser.add_argument("--out", help="folder for the figures (default: figures/ next to the first readable bag)")
     parser.add_argument("--no-figures", action="store_true", help="print the metrics only")
-    parser.add_argument("--json", metavar="PATH", help="also write the scenarios and metrics of all bags as JSON")
+    parser.add_argument("--json", metavar="PATH",
+                        help="also write the scenarios and metrics of all bags as strict JSON (null for n/a)")
     return parser.parse_args(argv)
 
 
 def show(value, fmt="{:.4g}", unit=""):
-    return "n/a" if value is None else fmt.format(value) + unit
+    """``value`` formatted, or 'n/a' for None, NaN and ±inf."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return fmt.format(value) + unit
 
 
-def summary(run, metrics: dict) -> str:
+def strict(value):
+    """``value`` with every NaN/±inf float replaced by None, so ``json.dumps(allow_nan=False)`` accepts it."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(v) for v in value]
+    return value
+
+
+def summary(run, metrics: dict, held) -> str:
     s = run.scenario
+    ts = run.sample_time
     lines = [
         f"{run.path}",
-        f"  scheme {s.get('scheme')}, θ* = {s.get('theta')} N/m, case {s.get('case')}, seed {s.get('seed')}, "
-        f"{run.steps} steps of {run.sample_time:g} s, mode {s.get('mode', 'n/a')}",
-        f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'], unit=' m')}",
-        f"  convergence to final controller    : {show(metrics['convergence_s'], unit=' s')}",
-        f"  switches of σ                      : {show(metrics['switches'], '{}')}",
-        f"  final σ, θσ                        : {show(metrics['final_sigma'], '{}')}, "
-        f"{show(metrics['final_theta_sigma'], unit=' N/m')}",
-        f"  diverged                           : {'YES' if metrics['diverged'] else 'no'}",
+        f"  scheme {s.get('scheme')}, θ* = {show(s.get('theta'), '{}')} N/m, case {show(s.get('case'), '{}')}, "
+        f"seed {show(s.get('seed'), '{}')}, {held.expected_steps} steps of {ts:g} s, mode {s.get('mode', 'n/a')}",
     ]
+    if metrics["complete"]:
+        lines += [
+            f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'], unit=' m')}",
+            f"  convergence to final controller    : {show(metrics['convergence_s'], unit=' s')}",
+            f"  switches of σ                      : {show(metrics['switches'], '{}')}",
+            f"  final σ, θσ                        : {show(metrics['final_sigma'], '{}')}, "
+            f"{show(metrics['final_theta_sigma'], unit=' N/m')}",
+            f"  diverged                           : {'YES' if metrics['diverged'] else 'no'}",
+        ]
+    else:
+        p, held_s = metrics["steps_held"], metrics["held_s"]
+        end = "no complete step" if p == 0 else f"steps 0..{p - 1} ({held_s:g} s)"
+        lines += [
+            f"  INCOMPLETE run: the bag holds {end} of the scenario's {held.expected_steps} steps "
+            f"({held.expected_steps * ts:g} s); the last step recorded on any topic is {held.last_step}",
+            f"  first problem: {held.problem}",
+            f"  metrics below use only the {held_s:g} s held; n/a = needs steps the bag lacks",
+        ]
+        window = int(round(50.0 / ts))
+        if metrics["rms"] is not None:
+            lines.append(f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'], unit=' m')} (all 50 s held)")
+        else:
+            lines.append(f"  RMS of y - y_m over the first 50 s : n/a (only {min(p, window) * ts:g} s of the 50 s held)")
+            lines.append(f"  RMS of y - y_m over the {held_s:g} s held  : {show(metrics['rms_held'], unit=' m')}")
+        switches = "" if metrics["switches_held"] is None else f"; {metrics['switches_held']} in the {held_s:g} s held"
+        last = ("n/a" if p == 0 else f"at the last held step {p - 1} (t = {(p - 1) * ts:g} s): "
+                f"σ {show(metrics['last_sigma'], '{}')}, θσ {show(metrics['last_theta_sigma'], unit=' N/m')}")
+        lines += [
+            "  convergence to final controller    : n/a (needs the end of the run)",
+            f"  switches of σ                      : n/a (needs the end of the run){switches}",
+            f"  final σ, θσ                        : n/a (needs the end of the run); {last}",
+            "  diverged                           : "
+            + ("YES (within the steps held)" if metrics["diverged_held"] else f"not within the {held_s:g} s held"),
+        ]
     if "deadline_misses" in s:
-        lines.append(f"  deadline misses                    : {s['deadline_misses']}")
+        lines.append(f"  deadline misses                    : {show(s['deadline_misses'], '{}')}")
     for key, label in (("restarts", "restarted node"), ("failures", "FAILED node")):
         lines += [f"  {label}: {text}" for text in s.get(key) or []]
     return "\n".join(lines)
@@ -56,29 +116,60 @@ def summary(run, metrics: dict) -> str:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    # Outputs first: an unwritable path fails now, not after the analysis.
+    if args.json:
+        _cli.require_output_file(args.json, "--json")
+    if args.out and not args.no_figures:
+        _cli.require_output_dir(args.out, "--out")
     from multiamc_bag import BagError, read_bag, run_metrics
-    runs, report = [], []
+    from multiamc_bag.reader import completeness
+    runs, report, bad, incomplete = [], [], [], 0
     for bag in args.bags:
         try:
-            run = read_bag(bag)
+            run = read_bag(bag, complete=False)
+            held = completeness(run)
+            metrics = run_metrics(run, held)
         except BagError as exc:
-            _cli.fail(str(exc), code=1)
-        metrics = run_metrics(run)
-        print(summary(run, metrics))
-        runs.append(run)
-        report.append({"bag": str(run.path), "scenario": run.scenario, "metrics": metrics})
+            message = str(exc)
+        except Exception as exc:  # a damaged bag this reader did not foresee: still one line, the rest go on
+            message = f"{bag}: cannot be analysed ({type(exc).__name__}: {exc})"
+        else:
+            if not held.complete:
+                incomplete += 1
+                print(f"warning: {run.path}: incomplete run: {held.problem}", file=sys.stderr)
+            print(summary(run, metrics, held))
+            runs.append(run)
+            report.append({"bag": str(run.path), "complete": held.complete, "problem": held.problem,
+                           "scenario": run.scenario, "metrics": metrics})
+            continue
+        print(f"error: {message}", file=sys.stderr)
+        bad.append(bag)
+        report.append({"bag": str(bag), "error": message})
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        text = json.dumps(strict(report), indent=2, allow_nan=False)
+        Path(args.json).write_text(text + "\n", encoding="utf-8")
         print(f"metrics written to {args.json}")
-    if not args.no_figures:
+    if runs and not args.no_figures:
         from multiamc_bag.figures import plot_runs
-        out = Path(args.out) if args.out else Path(args.bags[0]).resolve().parent / "figures"
+        if args.out:
+            out = Path(args.out)
+        else:
+            out = _cli.require_output_dir(Path(runs[0].path).resolve().parent / "figures",
+                                          "figures folder (the default of --out)")
         groups = defaultdict(list)
         for run in runs:
             groups[(run.scenario.get("theta"), run.scenario.get("case"))].append(run)
         for group in groups.values():
             for path in plot_runs(group, out):
                 print(f"figure {path}")
+    if bad or incomplete:
+        parts = [f"{len(runs)} of {len(args.bags)} bags analysed"]
+        if incomplete:
+            parts.append(f"{incomplete} incomplete")
+        if bad:
+            parts.append(f"{len(bad)} could not be read: {', '.join(map(str, bad))}")
+        print(f"analyze_bag.py: {'; '.join(parts)}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -15,6 +15,8 @@ import sys
 
 import _cli
 
+_cli.exit_on_signals("monte_carlo.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
+
 
 def _float_list(text: str) -> list[float]:
     try:
@@ -91,6 +93,8 @@ def main(argv=None) -> int:
     if outside:
         _cli.fail(f"--thetas: {outside} outside Ω = {list(omega)}")
     _cli.require_verified_bank(config, args.accept_failed_checks)
+    if args.json:
+        _cli.require_output_file(args.json, "--json")  # before the runs, so their results are never lost
     cases = ["ideal", "noisy"] if args.case == "both" else [args.case]
 
     from tqdm import tqdm

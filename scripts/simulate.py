@@ -12,6 +12,8 @@ import sys
 
 import _cli
 
+_cli.exit_on_signals("simulate.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
+
 
 def scenario_parser(description: str) -> argparse.ArgumentParser:
     """Flags shared by simulate.py and run_graph.py (a scenario on top of a config file)."""
@@ -86,6 +88,8 @@ def main(argv=None) -> int:
     parser = scenario_parser(__doc__)
     parser.add_argument("--csv", metavar="PATH", help="write the trajectories to a CSV file")
     args = parser.parse_args(argv)
+    if args.csv:
+        _cli.require_output_file(args.csv, "--csv")
     config = _cli.load_config_or_exit(args.config, scenario_overrides(args))
     _cli.require_verified_bank(config, args.accept_failed_checks)
     from multiamc_core.simulation import simulate

@@ -21,6 +21,8 @@ import argparse
 
 import _cli
 
+_cli.exit_on_signals("verify_bank.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
+
 
 def _interval_text(intervals) -> str:
     if not intervals:

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,12 +93,20 @@ SCHEMES = ("multi-amc", "amc", "appc")
 
 
 def recover_hint(bag: Path) -> str:
-    """The command that rebuilds ``bag`` (a working one: the console script or the repository's script)."""
+    """A command that rebuilds ``bag`` and works as printed.
+
+    From a repository checkout: this Python and the absolute path of
+    ``scripts/recover_bag.py`` (nothing to source); otherwise ``ros2 run``.
+    """
     recovered = bag.with_name(bag.name + ".recovered")
     if recovered.is_dir():
         return f"a recovered copy exists: analyse {recovered}"
-    return (f"rebuild it with: ros2 run multiamc_bag recover_bag {bag} (or, in the multiamc repository, "
-            f".venv/bin/python scripts/recover_bag.py {bag})")
+    script = Path(__file__).resolve().parents[3] / "scripts" / "recover_bag.py"
+    if script.is_file():
+        command = f"{shlex.quote(sys.executable)} {shlex.quote(str(script))} {shlex.quote(str(bag))}"
+    else:
+        command = f"ros2 run multiamc_bag recover_bag {shlex.quote(str(bag))}"
+    return f"rebuild it with: {command}"
 
 
 def bag_directory(path) -> Path:
@@ -476,7 +486,7 @@ def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
         "final_sigma": None,
         "final_theta_sigma": None,
         "diverged": True if diverged_held else None,
-        "held_s": p * ts,
+        "held_s": round(p * ts, 9),
         "rms_held": rms(min(p, window)),
         "switches_held": switches(p),
         "last_sigma": sigma_at(p - 1),

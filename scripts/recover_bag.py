@@ -1,0 +1,23 @@
+#!/usr/bin/env python3
+"""Rebuild a readable bag from one whose recorder was killed: recover_bag.py BAG [--out DIR].
+
+The same program as ``ros2 run multiamc_bag recover_bag BAG`` (multiamc_bag.recover),
+runnable from the repository with the project's environment and nothing sourced:
+
+    .venv/bin/python scripts/recover_bag.py runs/x/bag      # writes runs/x/bag.recovered
+
+Every chunk that reached the disk is kept, byte for byte; the truncated tail is
+dropped; the scenario comes from the old metadata.yaml or scenario.json. Exit 0
+recovered, 1 not recoverable (one line says why), 2 bad usage, 130/143 on Ctrl-C/SIGTERM.
+"""
+import sys
+
+import _cli
+
+_cli.exit_on_signals("recover_bag.py")
+
+from multiamc_bag.recover import main  # noqa: E402  (after the signal handlers)
+
+if __name__ == "__main__":
+    sys.argv[0] = "recover_bag.py"
+    raise SystemExit(main())

@@ -25,6 +25,10 @@ A bag whose recorder was killed (no metadata.yaml) is first rebuilt with
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    from multiamc_bag.signals import exit_on_signals
+    exit_on_signals("analyze_bag.py")
+
 import argparse
 import json
 import math
@@ -33,8 +37,6 @@ from collections import defaultdict
 from pathlib import Path
 
 import _cli
-
-_cli.exit_on_signals("analyze_bag.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
 
 
 def parse_args(argv=None):

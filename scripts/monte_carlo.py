@@ -8,14 +8,16 @@ same output.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    from multiamc_bag.signals import exit_on_signals
+    exit_on_signals("monte_carlo.py")
+
 import argparse
 import json
 import platform
 import sys
 
 import _cli
-
-_cli.exit_on_signals("monte_carlo.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
 
 
 def _float_list(text: str) -> list[float]:

@@ -10,13 +10,13 @@ Every chunk that reached the disk is kept, byte for byte; the truncated tail is
 dropped; the scenario comes from the old metadata.yaml or scenario.json. Exit 0
 recovered, 1 not recoverable (one line says why), 2 bad usage, 130/143 on Ctrl-C/SIGTERM.
 """
-import sys
+if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    from multiamc_bag.signals import exit_on_signals
+    exit_on_signals("recover_bag.py")
 
-import _cli
+import sys  # noqa: E402
 
-_cli.exit_on_signals("recover_bag.py")
-
-from multiamc_bag.recover import main  # noqa: E402  (after the signal handlers)
+from multiamc_bag.recover import main  # noqa: E402
 
 if __name__ == "__main__":
     sys.argv[0] = "recover_bag.py"

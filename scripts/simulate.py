@@ -6,13 +6,15 @@ configuration and seed this run is what the graph must reproduce.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    from multiamc_bag.signals import exit_on_signals
+    exit_on_signals("simulate.py")
+
 import argparse
 import csv
 import sys
 
 import _cli
-
-_cli.exit_on_signals("simulate.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
 
 
 def scenario_parser(description: str) -> argparse.ArgumentParser:

@@ -17,11 +17,13 @@ otherwise the smallest m of 0.05, 0.10, ..., 0.30 whose subsets pass every check
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    from multiamc_bag.signals import exit_on_signals
+    exit_on_signals("verify_bank.py")
+
 import argparse
 
 import _cli
-
-_cli.exit_on_signals("verify_bank.py")  # before any slow import: Ctrl-C/SIGTERM exit 130/143 with one line
 
 
 def _interval_text(intervals) -> str:

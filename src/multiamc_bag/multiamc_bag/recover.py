@@ -15,22 +15,27 @@ The heavy modules (mcap, rosbags) are imported inside the functions, so that
 """
 from __future__ import annotations
 
-import argparse
-import shutil
 import sys
-from dataclasses import dataclass, field
-from pathlib import Path
+
+# Only sys at module level: importing this module (and so the package, whose __init__ binds
+# ``recover``) stays cheap enough for a program to install its signal handlers first.
 
 
-@dataclass
 class Salvage:
-    """What the records of an MCAP file that reached the disk hold."""
+    """What the records of an MCAP file that reached the disk hold.
 
-    schemas: dict = field(default_factory=dict)  # id -> mcap.records.Schema
-    channels: dict = field(default_factory=dict)  # id -> mcap.records.Channel
-    messages: list = field(default_factory=list)  # mcap.records.Message, in file order
-    truncated_at: int | None = None  # byte offset of the first incomplete record; None if the file is whole
-    reason: str = ""  # why reading stopped there
+    Attributes: ``schemas`` and ``channels`` (id -> mcap record), ``messages``
+    (mcap Message records in file order), ``truncated_at`` (byte offset of the
+    first incomplete record; None if the file is whole) and ``reason`` (why
+    reading stopped there).
+    """
+
+    def __init__(self):
+        self.schemas: dict = {}
+        self.channels: dict = {}
+        self.messages: list = []
+        self.truncated_at: int | None = None
+        self.reason = ""
 
 
 def salvage(mcap_path: Path) -> Salvage:
@@ -42,6 +47,7 @@ def salvage(mcap_path: Path) -> Salvage:
         The file does not start with the MCAP magic.
     """
     import struct
+    from pathlib import Path
 
     import zstandard
     from mcap.exceptions import InvalidMagic, McapError
@@ -122,6 +128,8 @@ def _custom_data(bag: Path, warn) -> dict[str, str]:
 
 def bag_mcap(path) -> Path:
     """The one .mcap file of the bag directory ``path``; a BagError says plainly what else ``path`` is."""
+    from pathlib import Path
+
     from .storage import BagError
 
     bag = Path(path)
@@ -166,6 +174,9 @@ def recover(path, out=None, warn=None) -> Path:
     FileExistsError
         ``out`` exists.
     """
+    import shutil
+    from pathlib import Path
+
     from rosbags.rosbag2.metadata import parse_qos
 
     from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, close_writer, open_writer
@@ -211,6 +222,8 @@ def recover(path, out=None, warn=None) -> Path:
 
 def message_counts(path) -> dict[str, int]:
     """Messages per topic in the metadata.yaml of a (recovered) bag."""
+    from pathlib import Path
+
     from .storage import read_metadata
 
     info = read_metadata(Path(path)) or {}
@@ -222,6 +235,9 @@ def main(argv=None) -> int:
     from .signals import exit_on_signals
 
     exit_on_signals("recover_bag")
+    import argparse
+    from pathlib import Path
+
     parser = argparse.ArgumentParser(
         prog="recover_bag",
         description="Rebuild a readable rosbag2 (MCAP) bag from one whose writer was killed: keeps every "

@@ -1,19 +1,25 @@
 """Ctrl-C and SIGTERM for command-line programs: one line, the shell's exit status, never a traceback.
 
 Standard library only, and importing it imports nothing heavy (``multiamc_bag``'s
-``__init__`` is lazy), so a script calls it on its first lines, before numpy,
+``__init__`` is lazy), so a program calls it on its first lines, before numpy,
 scipy, matplotlib or rosbags are imported::
 
-    from multiamc_bag.signals import exit_on_signals
-    exit_on_signals("analyze_bag")          # first statement after the stdlib imports
+    if __name__ == "__main__":              # first statement of the script
+        from multiamc_bag.signals import exit_on_signals
+        exit_on_signals("analyze_bag.py")
 
     import numpy as np                      # slow imports only after it
+
+(Guarded by ``__name__`` so that importing the script as a module, as
+run_graph.py imports simulate.py, installs nothing.)
 """
 from __future__ import annotations
 
+import atexit
 import os
 import signal
 import sys
+import threading
 
 #: Exit status per signal, as a shell reports a process killed by it (128 + the number).
 EXIT_STATUS = {signal.SIGINT: 128 + signal.SIGINT, signal.SIGTERM: 128 + signal.SIGTERM}  # 130, 143
@@ -23,9 +29,9 @@ class Interrupted(SystemExit):
     """Raised in the main thread by the handler of ``exit_on_signals``; ``code`` is 130 or 143.
 
     A ``SystemExit``, so ``finally`` blocks and ``with`` exits run (files are
-    closed, partial outputs can be removed with ``except BaseException``), it
-    is not caught by ``except Exception``, and the interpreter exits with
-    ``code`` and prints nothing.
+    closed, partial outputs can be removed in ``except BaseException``), it is
+    not caught by ``except Exception``, and the interpreter exits with ``code``
+    and prints nothing.
     """
 
     def __init__(self, signum: int):
@@ -33,22 +39,37 @@ class Interrupted(SystemExit):
         self.signum = signum
 
 
-def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGTERM)) -> None:
+def _hard_exit(status: int) -> None:
+    """Exit now, without unwinding (what is printed so far is flushed)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+    os._exit(status)
+
+
+def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGTERM), *,
+                    grace_s: float | None = 5.0, keep_ignored: bool = True) -> None:
     """Make each of ``signals`` end the program cleanly.
 
     On the first signal: print ``PROG: interrupted by SIGINT; exiting`` (one
     line, stderr) and raise :class:`Interrupted` (exit status 130 for SIGINT,
     143 for SIGTERM) wherever the main thread is, so cleanup code still runs.
-    On a second signal while that cleanup runs: exit at once with the same
-    status (``os._exit``), so a stuck cleanup never needs SIGKILL.
+    If the program is still alive ``grace_s`` seconds later (its cleanup hangs,
+    or a library swallowed the exception: C code that clears errors can, and
+    numpy's and scipy's imports were seen to), it exits with that status at
+    once (``os._exit``); and if it ends normally after a signal, its exit
+    status is still the signal's. A second signal exits at once too.
 
     A signal that is ignored when this is called (SIGINT of a job started in
-    the background by a non-interactive shell) stays ignored.
+    the background by a non-interactive shell) stays ignored, as the shell
+    meant, unless ``keep_ignored=False``.
 
     Call it from the main thread (Python's rule for signal handlers). For an
-    rclpy program call it before ``rclpy.init``, and keep rclpy from replacing
-    it with ``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``, or
-    call it again after ``rclpy.init``.
+    rclpy program call it before ``rclpy.init`` and keep rclpy from replacing
+    it (``rclpy.init(signal_handler_options=SignalHandlerOptions.NO)``), or call
+    it again after ``rclpy.init``.
 
     Parameters
     ----------
@@ -56,21 +77,36 @@ def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGT
         Name in the message; default: the basename of ``sys.argv[0]``.
     signals : iterable of int
         Default SIGINT and SIGTERM.
+    grace_s : float or None
+        Seconds the cleanup after the first signal may take (default 5);
+        None: no limit.
+    keep_ignored : bool
+        Leave a signal that is ignored now ignored (default), or handle it too.
     """
     name = prog or os.path.basename(sys.argv[0] or "python")
     state = {"signum": None}
 
     def handler(signum, frame):
-        if state["signum"] is not None:  # second signal: cleanup is taking too long
-            os._exit(EXIT_STATUS.get(state["signum"], 128 + state["signum"]))
+        if state["signum"] is not None:  # a second signal: do not wait for the cleanup
+            _hard_exit(EXIT_STATUS.get(state["signum"], 128 + state["signum"]))
         state["signum"] = signum
+        status = EXIT_STATUS.get(signum, 128 + signum)
         try:
             print(f"{name}: interrupted by {signal.Signals(signum).name}; exiting", file=sys.stderr, flush=True)
         except (OSError, ValueError):  # stderr closed or a broken pipe: the exit status still tells
             pass
+        if grace_s is not None:
+            timer = threading.Timer(grace_s, _hard_exit, args=(status,))
+            timer.daemon = True
+            timer.start()
         raise Interrupted(signum)
 
+    def status_at_exit():
+        if state["signum"] is not None:  # whatever the program returned after the signal
+            _hard_exit(EXIT_STATUS.get(state["signum"], 128 + state["signum"]))
+
+    atexit.register(status_at_exit)
     for signum in signals:
-        if signal.getsignal(signum) is signal.SIG_IGN:
+        if keep_ignored and signal.getsignal(signum) is signal.SIG_IGN:
             continue
         signal.signal(signum, handler)

@@ -21,6 +21,9 @@ import sys
 # ``recover``) stays cheap enough for a program to install its signal handlers first.
 
 
+MAGIC = b"\x89MCAP0\r\n"
+
+
 class Salvage:
     """What the records of an MCAP file that reached the disk hold.
 
@@ -44,14 +47,15 @@ def salvage(mcap_path: Path) -> Salvage:
     Raises
     ------
     BagError
-        The file does not start with the MCAP magic.
+        The file does not start with the MCAP magic (a file cut inside the
+        magic, or not an MCAP file at all).
     """
     import struct
     from pathlib import Path
 
     import zstandard
-    from mcap.exceptions import InvalidMagic, McapError
-    from mcap.records import Channel, Footer, Message, Schema
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
     from .storage import BagError
@@ -60,25 +64,22 @@ def salvage(mcap_path: Path) -> Salvage:
     found = Salvage()
     size = mcap_path.stat().st_size
     with open(mcap_path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            raise BagError(f"{mcap_path}: not an MCAP file (it does not start with the MCAP magic)")
+        f.seek(0)
         # No record can be longer than the file: a length beyond it is a torn header.
         reader = StreamReader(f, validate_crcs=True, record_size_limit=size)
         records = reader.records  # a generator (property)
-        good = 0  # end of the last complete record
+        good = len(MAGIC)  # end of the last complete record
         while True:
             try:
                 record = next(records)
             except StopIteration:
                 return found
-            except InvalidMagic as exc:
-                if good == 0:
-                    raise BagError(f"{mcap_path}: not an MCAP file ({exc})") from None
-                found.truncated_at, found.reason = good, f"bad end magic ({exc})"
-                return found
             except (McapError, struct.error, zstandard.ZstdError, ValueError, UnicodeDecodeError,
-                    MemoryError) as exc:  # EndOfFile, a short read, a torn chunk
-                if good == 0:
-                    raise BagError(f"{mcap_path}: not an MCAP file ({type(exc).__name__}: {exc})") from None
-                found.truncated_at, found.reason = good, f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+                    MemoryError) as exc:  # EndOfFile, a short read, a torn chunk, a bad end magic
+                found.truncated_at = good
+                found.reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
                 return found
             good = f.tell()
             if isinstance(record, Schema):
@@ -87,8 +88,7 @@ def salvage(mcap_path: Path) -> Salvage:
                 found.channels.setdefault(record.id, record)
             elif isinstance(record, Message):
                 found.messages.append(record)
-            elif isinstance(record, Footer):
-                return found
+            # after the Footer the reader checks the closing magic, then stops
 
 
 def _rihs01(schema) -> str:

@@ -19,5 +19,4 @@ import sys  # noqa: E402
 from multiamc_bag.recover import main  # noqa: E402
 
 if __name__ == "__main__":
-    sys.argv[0] = "recover_bag.py"
-    raise SystemExit(main())
+    raise SystemExit(main(prog="recover_bag.py"))

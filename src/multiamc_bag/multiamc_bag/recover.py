@@ -230,16 +230,21 @@ def message_counts(path) -> dict[str, int]:
     return {t["topic_metadata"]["name"]: t["message_count"] for t in info.get("topics_with_message_count", [])}
 
 
-def main(argv=None) -> int:
-    """``recover_bag BAG [--out DIR]``; exit 0 recovered, 1 not recoverable, 2 bad usage, 130/143 signal."""
-    from .signals import exit_on_signals
+def main(argv=None, prog: str = "recover_bag") -> int:
+    """``recover_bag BAG [--out DIR]``; exit 0 recovered, 1 not recoverable, 2 bad usage, 130/143 signal.
 
-    exit_on_signals("recover_bag")
+    Run as a program (``argv`` None) it first installs ``exit_on_signals``: a
+    Ctrl-C or SIGTERM prints one line, leaves no half-written bag, exits 130/143.
+    """
+    if argv is None:
+        from .signals import exit_on_signals
+
+        exit_on_signals(prog)
     import argparse
     from pathlib import Path
 
     parser = argparse.ArgumentParser(
-        prog="recover_bag",
+        prog=prog,
         description="Rebuild a readable rosbag2 (MCAP) bag from one whose writer was killed: keeps every "
                     "chunk that reached the disk, drops the truncated tail, writes a new metadata.yaml. "
                     "The original bag is left untouched.")
@@ -251,11 +256,11 @@ def main(argv=None) -> int:
     from .storage import SCENARIO_FILE, BagError
 
     def error(message: str) -> int:
-        print(f"recover_bag: error: {message}", file=sys.stderr)
+        print(f"{prog}: error: {message}", file=sys.stderr)
         return 1
 
     def warn(message: str) -> None:
-        print(f"recover_bag: warning: {message}", file=sys.stderr)
+        print(f"{prog}: warning: {message}", file=sys.stderr)
 
     bag = Path(args.bag)
     out = Path(args.out) if args.out else bag.with_name(bag.name + ".recovered")

@@ -14,8 +14,6 @@ if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 13
     from multiamc_bag.signals import exit_on_signals
     exit_on_signals("recover_bag.py")
 
-import sys  # noqa: E402
-
 from multiamc_bag.recover import main  # noqa: E402
 
 if __name__ == "__main__":

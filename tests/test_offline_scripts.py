@@ -276,3 +276,13 @@ def test_sigint_during_the_other_scripts(tmp_path, good_bag, killed_bag, name, a
     assert "Traceback" not in out
     if name == "recover_bag.py":
         assert not (tmp_path / "rec").exists()  # no half-written bag left behind
+
+
+def test_output_into_a_closed_pipe_is_no_traceback(good_bag):
+    """`analyze_bag.py BAG | head -1`: the reader goes away; the script ends quietly (SIGPIPE), as Unix tools do."""
+    for args in ([SCRIPTS / "verify_bank.py"], [SCRIPTS / "analyze_bag.py", good_bag, "--no-figures"]):
+        proc = subprocess.Popen([PYTHON, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=UNSOURCED)
+        proc.stdout.close()
+        err = proc.stderr.read().decode()
+        assert proc.wait(timeout=120) in (0, -signal.SIGPIPE), err
+        assert "Traceback" not in err and "BrokenPipeError" not in err

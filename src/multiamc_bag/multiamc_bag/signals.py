@@ -50,7 +50,7 @@ def _hard_exit(status: int) -> None:
 
 
 def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGTERM), *,
-                    grace_s: float | None = 5.0, keep_ignored: bool = True) -> None:
+                    grace_s: float | None = 5.0, keep_ignored: bool = True, quiet_pipe: bool = True) -> None:
     """Make each of ``signals`` end the program cleanly.
 
     On the first signal: print ``PROG: interrupted by SIGINT; exiting`` (one
@@ -65,6 +65,10 @@ def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGT
     A signal that is ignored when this is called (SIGINT of a job started in
     the background by a non-interactive shell) stays ignored, as the shell
     meant, unless ``keep_ignored=False``.
+
+    With ``quiet_pipe`` (default) SIGPIPE gets its default action back (Python
+    ignores it and raises BrokenPipeError instead): output piped into ``head``
+    ends the program silently, as for any Unix tool, not with a traceback.
 
     Call it from the main thread (Python's rule for signal handlers). For an
     rclpy program call it before ``rclpy.init`` and keep rclpy from replacing
@@ -82,6 +86,8 @@ def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGT
         None: no limit.
     keep_ignored : bool
         Leave a signal that is ignored now ignored (default), or handle it too.
+    quiet_pipe : bool
+        Restore SIGPIPE's default action (default True).
     """
     name = prog or os.path.basename(sys.argv[0] or "python")
     state = {"signum": None}
@@ -106,6 +112,8 @@ def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGT
             _hard_exit(EXIT_STATUS.get(state["signum"], 128 + state["signum"]))
 
     atexit.register(status_at_exit)
+    if quiet_pipe and hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     for signum in signals:
         if keep_ignored and signal.getsignal(signum) is signal.SIG_IGN:
             continue

@@ -13,7 +13,8 @@ An incomplete bag (a recovered one, a run that was stopped, a missing sample)
 is analysed over the steps it holds: the output says it is incomplete and where
 it ends, the RMS over the first 50 s is given only if all those steps are
 there (otherwise n/a, and the RMS over the steps held is printed beside it),
-and the metrics that need the end of the run are n/a. A bag that cannot be
+and the metrics that need the end of the run are n/a unless the topics they
+use are held to the end. A bag that cannot be
 read is reported in one line; the others are still analysed.
 
 Exit status: 0 every bag complete and analysed; 1 some bag incomplete or
@@ -86,28 +87,43 @@ def summary(run, metrics: dict, held) -> str:
         ]
     else:
         p, held_s = metrics["steps_held"], metrics["held_s"]
-        end = "no complete step" if p == 0 else f"steps 0..{p - 1} ({held_s:g} s)"
+        end = "no complete step" if p == 0 else f"every topic at steps 0..{p - 1} ({held_s:g} s)"
         lines += [
             f"  INCOMPLETE run: the bag holds {end} of the scenario's {held.expected_steps} steps "
             f"({held.expected_steps * ts:g} s); the last step recorded on any topic is {held.last_step}",
             f"  first problem: {held.problem}",
-            f"  metrics below use only the {held_s:g} s held; n/a = needs steps the bag lacks",
+            "  each metric below is computed only if the bag holds every step it needs; n/a otherwise",
         ]
-        window = int(round(50.0 / ts))
         if metrics["rms"] is not None:
-            lines.append(f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'], unit=' m')} (all 50 s held)")
+            lines.append(f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'], unit=' m')} "
+                         "(y and y_m held for all of it)")
         else:
-            lines.append(f"  RMS of y - y_m over the first 50 s : n/a (only {min(p, window) * ts:g} s of the 50 s held)")
-            lines.append(f"  RMS of y - y_m over the {held_s:g} s held  : {show(metrics['rms_held'], unit=' m')}")
-        switches = "" if metrics["switches_held"] is None else f"; {metrics['switches_held']} in the {held_s:g} s held"
-        last = ("n/a" if p == 0 else f"at the last held step {p - 1} (t = {(p - 1) * ts:g} s): "
-                f"σ {show(metrics['last_sigma'], '{}')}, θσ {show(metrics['last_theta_sigma'], unit=' N/m')}")
+            held_rms = metrics["rms_held_s"]
+            lines.append(f"  RMS of y - y_m over the first 50 s : n/a (y and y_m held for only {held_rms:g} s of it)")
+            lines.append(f"  RMS of y - y_m over the {held_rms:g} s held   : {show(metrics['rms_held'], unit=' m')}")
+        needs_end = "n/a (needs the diagnostics to the end of the run)"
+        convergence = show(metrics["convergence_s"], unit=" s")
+        if metrics["convergence_s"] is None and s.get("scheme") != "appc":
+            convergence = "n/a (needs β to the end of the run)"
+        switches = show(metrics["switches"], "{}")
+        if metrics["switches"] is None and s.get("scheme") == "multi-amc":
+            switches = needs_end + ("" if metrics["switches_held"] is None
+                                    else f"; {metrics['switches_held']} within the diagnostics held")
+        final = f"{show(metrics['final_sigma'], '{}')}, {show(metrics['final_theta_sigma'], unit=' N/m')}"
+        if metrics["final_sigma"] is None and metrics["final_theta_sigma"] is None:
+            final = "n/a (the run's last step is missing)"
+        if p:
+            final += (f"; at the last step every topic holds, {p - 1} (t = {(p - 1) * ts:g} s): "
+                      f"σ {show(metrics['last_sigma'], '{}')}, θσ {show(metrics['last_theta_sigma'], unit=' N/m')}")
+        if metrics["diverged"] is None:
+            diverged = f"not within the {metrics['y_held_s']:g} s of y held (n/a after)"
+        else:
+            diverged = "YES" if metrics["diverged"] else "no"
         lines += [
-            "  convergence to final controller    : n/a (needs the end of the run)",
-            f"  switches of σ                      : n/a (needs the end of the run){switches}",
-            f"  final σ, θσ                        : n/a (needs the end of the run); {last}",
-            "  diverged                           : "
-            + ("YES (within the steps held)" if metrics["diverged_held"] else f"not within the {held_s:g} s held"),
+            f"  convergence to final controller    : {convergence}",
+            f"  switches of σ                      : {switches}",
+            f"  final σ, θσ                        : {final}",
+            f"  diverged                           : {diverged}",
         ]
     if "deadline_misses" in s:
         lines.append(f"  deadline misses                    : {show(s['deadline_misses'], '{}')}")

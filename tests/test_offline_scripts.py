@@ -182,20 +182,19 @@ def test_recovered_partial_bag_is_analysed_and_called_incomplete(tmp_path, kille
     done = script("analyze_bag.py", out, "--json", tmp_path / "a.json", "--out", tmp_path / "figs")
     no_traceback(done)
     assert done.returncode == 1  # analysed, but the run is incomplete
-    assert "INCOMPLETE run: the bag holds steps 0.." in done.stdout
+    assert "INCOMPLETE run: the bag holds every topic at steps 0.." in done.stdout
     assert "of the scenario's 100000 steps" in done.stdout
-    assert "convergence to final controller    : n/a (needs the end of the run)" in done.stdout
+    assert "convergence to final controller    : n/a (needs β to the end of the run)" in done.stdout
     assert f"warning: {out}: incomplete run: " in done.stderr
     (entry,) = strict_json(tmp_path / "a.json")
     m = entry["metrics"]
     assert entry["complete"] is False and m["complete"] is False and m["steps_held"] > 10
-    assert m["convergence_s"] is None and m["final_sigma"] is None
-    held_s = m["held_s"]
-    if held_s >= 50:
-        assert m["rms"] is not None and "(all 50 s held)" in done.stdout
+    assert m["convergence_s"] is None and m["final_sigma"] is None and m["final_theta_sigma"] is None
+    if m["rms_held_s"] >= 50:
+        assert m["rms"] is not None and "(y and y_m held for all of it)" in done.stdout
     else:
-        assert m["rms"] is None and "RMS of y - y_m over the first 50 s : n/a (only" in done.stdout
-        assert m["rms_held"] is not None and f"over the {held_s:g} s held" in done.stdout
+        assert m["rms"] is None and "RMS of y - y_m over the first 50 s : n/a (y and y_m held for only" in done.stdout
+        assert m["rms_held"] is not None and f"over the {m['rms_held_s']:g} s held" in done.stdout
     assert len(list((tmp_path / "figs").glob("*.png"))) >= 2  # drawn over the steps held
 
 

@@ -391,6 +391,30 @@ class Completeness:
     last_step: int
 
 
+def held_prefix(run: RecordedRun, topics, limit: int | None = None) -> int:
+    """P: each of ``topics`` has exactly one sample at every step 0..P-1 (P <= ``limit``, default the scenario's steps).
+
+    Diagnostics also count as missing from the first one that carries a wrong k,
+    and /clock from the first wrong time.
+    """
+    held = min(int(run.scenario.get("steps", run.steps)) if limit is None else limit, run.steps)
+    for topic in topics:
+        steps = run.sample_steps.get(topic)
+        if steps is None or steps.size == 0:
+            return 0
+        counts = np.bincount(steps, minlength=held + 1)[:held]
+        bad = np.flatnonzero(counts != 1)
+        if bad.size:
+            held = int(bad[0])
+        if topic == "diagnostics":
+            wrong = np.flatnonzero(run.diagnostics_k[:held] != np.arange(held))
+            held = int(wrong[0]) if wrong.size else held
+        if topic == "/clock" and run.clock is not None:
+            wrong = np.flatnonzero(run.clock[:held] != np.arange(held) * sample_time_ns(run.sample_time))
+            held = int(wrong[0]) if wrong.size else held
+    return held
+
+
 def completeness(run: RecordedRun) -> Completeness:
     """What part of the run ``run`` (read with ``complete=False``) holds; never raises for a damaged run."""
     expected = int(run.scenario.get("steps", run.steps))
@@ -399,24 +423,8 @@ def completeness(run: RecordedRun) -> Completeness:
         problem = None
     except BagError as exc:
         problem = str(exc)
-    held = min(expected, run.steps)
-    for topic in loop_topics(run):
-        steps = run.sample_steps.get(topic)
-        if steps is None or steps.size == 0:
-            held = 0
-            break
-        counts = np.bincount(steps, minlength=held + 1)[:held]
-        bad = np.flatnonzero(counts != 1)
-        if bad.size:
-            held = int(bad[0])
-    ts_ns = sample_time_ns(run.sample_time)
-    if run.clock is not None and held:
-        wrong = np.flatnonzero(run.clock[:held] != np.arange(held) * ts_ns)
-        held = int(wrong[0]) if wrong.size else held
-    wrong = np.flatnonzero(run.diagnostics_k[:held] != np.arange(held))
-    held = int(wrong[0]) if wrong.size else held
-    return Completeness(complete=problem is None, problem=problem, expected_steps=expected, held_steps=held,
-                        last_step=run.steps - 1)
+    return Completeness(complete=problem is None, problem=problem, expected_steps=expected,
+                        held_steps=held_prefix(run, loop_topics(run), expected), last_step=run.steps - 1)
 
 
 def _finite(value):
@@ -428,35 +436,36 @@ def _finite(value):
 def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
     """The metrics of SPEC §1.7, computed as the in-process simulation does, over steps the bag holds.
 
-    For a complete run: over the whole run. For an incomplete one (``held`` =
-    ``completeness(run)``, computed if not given) no metric is computed over a
-    step the bag lacks: the RMS over the first 50 s only if all those steps are
-    held, the metrics that need the end of the run (convergence time, switches,
-    final σ and θσ) are None, and the ``*_held`` values describe the held prefix
-    0..P-1 instead. Every float is finite or None.
+    Each metric is computed only if the bag holds every step it needs, else it
+    is None: the RMS over the first 50 s needs y and y_m at each of those steps;
+    convergence time, switches and the final σ and θσ need β, the diagnostics
+    and θσ up to the scenario's last step; "diverged" needs y to the end (an
+    incomplete y that already diverged is True). For a complete run this is
+    the plain computation. Every float is finite or None.
 
     Returns
     -------
     dict
-        complete (bool), steps_held (P), rms (m, y - y_m over the first 50 s),
-        convergence_s (s; None for APPC), switches (σ changes; None unless
-        multi-amc), final_sigma (1-based; None for APPC or when not a valid σ),
-        final_theta_sigma (N/m), diverged (bool; None when the held steps did not
-        diverge but the run is incomplete); for an incomplete run also
-        held_s (P·Ts), rms_held (RMS over the held steps of the 50 s window,
-        None if P = 0), switches_held, last_sigma, last_theta_sigma (at step P-1),
-        diverged_held.
+        complete (bool), steps_held (P: every loop topic held at steps 0..P-1),
+        held_s (P·Ts), rms (m), convergence_s (s; None for APPC), switches
+        (σ changes; None unless multi-amc), final_sigma (1-based; None for
+        APPC or not a valid σ), final_theta_sigma (N/m), diverged (bool or
+        None). For an incomplete run also: rms_held and rms_held_s (the RMS
+        over the steps of the 50 s window for which y and y_m are held, and
+        their length in s; None if none), switches_held (σ changes within the
+        held diagnostics), last_sigma and last_theta_sigma (at step P-1),
+        y_held_s and diverged_held (y over its held steps).
     """
     ts = run.sample_time
     held = completeness(run) if held is None else held
-    window = int(round(RMS_WINDOW_S / ts))
-    p = run.steps if held.complete else held.held_steps
+    n_run = held.expected_steps if not held.complete else run.steps
+    window = min(int(round(RMS_WINDOW_S / ts)), n_run)
 
     def rms(n):
         return None if n <= 0 else _finite(rms_error(run.y[:n], run.y_ref[:n], ts, window_s=n * ts))
 
     def sigma_at(k):
-        if run.sigma is None or k < 0 or run.sigma[k] < 0:
+        if run.sigma is None or k < 0 or k >= run.steps or run.sigma[k] < 0:
             return None
         return int(run.sigma[k]) + 1
 
@@ -465,31 +474,32 @@ def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
             return None
         return int(switch_count(run.sigma[:n]))
 
-    diverged_held = bool(diverged(run.y[:p])) if p else False
+    p_y = held_prefix(run, ["y", "y_ref"], n_run)
+    p_diag = held_prefix(run, ["diagnostics"], n_run)
+    p_theta = held_prefix(run, ["theta_sigma"], n_run)
+    whole_beta = run.beta is not None and held_prefix(run, ["beta"], n_run) == n_run
+    diverged_held = bool(diverged(run.y[:p_y])) if p_y else False
+    metrics = {
+        "complete": held.complete,
+        "steps_held": run.steps if held.complete else held.held_steps,
+        "held_s": round((run.steps if held.complete else held.held_steps) * ts, 9),
+        "rms": rms(window) if p_y >= window else None,
+        "convergence_s": _finite(convergence_time(run.beta[None, :n_run], ts)[0]) if whole_beta else None,
+        "switches": switches(n_run) if p_diag == n_run else None,
+        "final_sigma": sigma_at(n_run - 1) if p_diag == n_run else None,
+        "final_theta_sigma": _finite(run.theta_sigma[n_run - 1]) if n_run and p_theta == n_run else None,
+        "diverged": diverged_held if p_y == n_run else (True if diverged_held else None),
+    }
     if held.complete:
-        return {
-            "complete": True,
-            "steps_held": run.steps,
-            "rms": rms(min(window, run.steps)),
-            "convergence_s": None if run.beta is None else _finite(convergence_time(run.beta[None], ts)[0]),
-            "switches": switches(run.steps),
-            "final_sigma": sigma_at(run.steps - 1),
-            "final_theta_sigma": _finite(run.theta_sigma[-1]) if run.steps else None,
-            "diverged": diverged_held,
-        }
-    return {
-        "complete": False,
-        "steps_held": p,
-        "rms": rms(window) if p >= window else None,
-        "convergence_s": None,
-        "switches": None,
-        "final_sigma": None,
-        "final_theta_sigma": None,
-        "diverged": True if diverged_held else None,
-        "held_s": round(p * ts, 9),
-        "rms_held": rms(min(p, window)),
-        "switches_held": switches(p),
+        return metrics
+    p = held.held_steps
+    metrics.update({
+        "rms_held": rms(min(p_y, window)),
+        "rms_held_s": round(min(p_y, window) * ts, 9),
+        "switches_held": switches(p_diag),
         "last_sigma": sigma_at(p - 1),
         "last_theta_sigma": _finite(run.theta_sigma[p - 1]) if p else None,
+        "y_held_s": round(p_y * ts, 9),
         "diverged_held": diverged_held,
-    }
+    })
+    return metrics

@@ -241,10 +241,31 @@ def test_metrics_of_a_truncated_run(tmp_path, config, steps_held, rms_given):
     assert m["rms_held"] == pytest.approx(float(rms_error(tr.y[0, :n], tr.y_ref[0, :n], config.sample_time)))
     assert m["last_sigma"] == int(tr.sigma[0, steps_held - 1]) + 1
     assert m["held_s"] == pytest.approx(steps_held * config.sample_time)
+    assert m["rms_held_s"] == pytest.approx(n * config.sample_time)
     assert m["diverged"] is None and m["diverged_held"] is False
     json.dumps(m, allow_nan=False)
     for value in m.values():
         assert not (isinstance(value, float) and not math.isfinite(value))
+
+
+def test_a_supervisor_gap_keeps_the_metrics_of_the_loop_signals(tmp_path, config):
+    """A gap on β, diagnostics and θσ only (a restarted supervisor): RMS and divergence are still computed
+    (y and y_m are whole), convergence, switches and the final σ and θσ are not (the gap is in what they use)."""
+    from bag_recording import write_run
+    from multiamc_bag import run_metrics
+    from multiamc_core.metrics import rms_error
+    tr = short_trajectories(config, steps=300)
+    bag = tmp_path / "bag"
+    write_run(bag, config, tr, skip=("beta", 200))
+    run = read_bag(bag, complete=False)
+    held = completeness(run)
+    assert not held.complete and held.held_steps == 200 and "/multiamc/beta: step 200 missing" in held.problem
+    m = run_metrics(run, held)
+    assert m["rms"] == pytest.approx(float(rms_error(tr.y[0], tr.y_ref[0], config.sample_time)), rel=1e-12)
+    assert m["diverged"] is False
+    assert m["convergence_s"] is None
+    assert m["switches"] == int((tr.sigma[0, 1:] != tr.sigma[0, :-1]).sum())  # the diagnostics are whole
+    assert m["final_sigma"] == int(tr.sigma[0, -1]) + 1
 
 
 def test_final_sigma_is_never_zero(tmp_path):

@@ -90,7 +90,9 @@ def summary(run, metrics: dict, held) -> str:
         end = "no complete step" if p == 0 else f"every topic at steps 0..{p - 1} ({held_s:g} s)"
         lines += [
             f"  INCOMPLETE run: the bag holds {end} of the scenario's {held.expected_steps} steps "
-            f"({held.expected_steps * ts:g} s); the last step recorded on any topic is {held.last_step}",
+            f"({held.expected_steps * ts:g} s); "
+            + (f"the last step recorded on any topic is {held.last_step}" if held.last_step >= 0
+               else "no step was recorded at all"),
             f"  first problem: {held.problem}",
             "  each metric below is computed only if the bag holds every step it needs; n/a otherwise",
         ]
@@ -100,7 +102,8 @@ def summary(run, metrics: dict, held) -> str:
         else:
             held_rms = metrics["rms_held_s"]
             lines.append(f"  RMS of y - y_m over the first 50 s : n/a (y and y_m held for only {held_rms:g} s of it)")
-            lines.append(f"  RMS of y - y_m over the {held_rms:g} s held   : {show(metrics['rms_held'], unit=' m')}")
+            if held_rms > 0:
+                lines.append(f"  RMS of y - y_m over the {held_rms:g} s held   : {show(metrics['rms_held'], unit=' m')}")
         needs_end = "n/a (needs the diagnostics to the end of the run)"
         convergence = show(metrics["convergence_s"], unit=" s")
         if metrics["convergence_s"] is None and s.get("scheme") != "appc":

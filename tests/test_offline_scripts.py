@@ -266,7 +266,7 @@ def test_signal_during_monte_carlo(signum, status, after_s):
     ("analyze_bag.py", ["{good}", "--out", "{tmp}/figs"]),
     ("recover_bag.py", ["{killed}", "--out", "{tmp}/rec"]),
 ])
-@pytest.mark.parametrize("after_s", [0.0, 0.3])
+@pytest.mark.parametrize("after_s", [0.0, 0.15])
 def test_sigint_during_the_other_scripts(tmp_path, good_bag, killed_bag, name, args, after_s):
     args = [a.format(good=good_bag, killed=killed_bag, tmp=tmp_path) for a in args]
     rc, out, err = interrupt([SCRIPTS / name, *args], signal.SIGINT, after_s)

@@ -41,10 +41,10 @@
       case: ideal               # ideal | noisy
       seed: 0
       duration: 100.0           # s
-plant:
+/**/plant:
   ros__parameters:
     initial_state_range: 0.5    # cart positions (m) and velocities (m/s) ~ U[-r, r]
-supervisor:
+/**/supervisor:
   ros__parameters:
     estimator:
       gain: 0.5                 # Γ
@@ -57,7 +57,7 @@ supervisor:
       initial_index: 7          # i0 (1-based)
     amc:
       initial_estimate: 1.77    # θ(0) of the single estimator (AMC, APPC)
-controller:
+/**/controller:
   ros__parameters:
     appc:                       # χ = D0(θ_t) R_t + N0(θ_t) S_t of candidate t
       target_candidate: 5

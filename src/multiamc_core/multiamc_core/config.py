@@ -1,9 +1,12 @@
 """Scenario configuration: YAML in ROS 2 parameter-file layout, validated on load.
 
 Layout: ``/**: ros__parameters:`` holds what every node shares (sample time,
-plant model, subsets, bank, reference, cases, scenario); ``plant``,
-``supervisor`` and ``controller`` hold node-specific tuning. Every error names
-the file, the field and the rule it breaks; unknown fields are errors too.
+plant model, subsets, bank, reference, cases, scenario); ``/**/plant``,
+``/**/supervisor`` and ``/**/controller`` hold node-specific tuning (the
+``/**/`` prefix makes ROS 2 hand a section to that node in any namespace).
+Every error names the file, the field and the rule it breaks; unknown fields
+are errors too. A node parses only the shared section and its own
+(:func:`parse_sections` with ``node``), from its ROS parameters.
 """
 from __future__ import annotations
 
@@ -23,8 +26,18 @@ from .polynomials import max_root_modulus, power_of_linear
 from .switching import DEFAULT_FORGETTING, DEFAULT_WARMUP, SIGNALS
 
 SCHEMES = ("multi-amc", "amc", "appc")
-SECTIONS = ("/**", "plant", "supervisor", "controller")
+NODES = ("plant", "supervisor", "controller")
+SHARED = "/**"
+#: File key of each section -> the section's name in errors and in :func:`parse_sections`.
+SECTIONS = {SHARED: SHARED, **{f"/**/{n}": n for n in NODES}}
+#: Top-level fields of each node's own section (the rest are shared).
+NODE_FIELDS = {"plant": ("initial_state_range",),
+               "supervisor": ("estimator", "switching", "multi_amc", "amc"),
+               "controller": ("appc",)}
 CASES = ("ideal", "noisy")
+
+
+_POSITIVE = dict(rule="> 0", check=lambda v: v > 0)
 
 
 class ConfigError(ValueError):
@@ -58,13 +71,6 @@ class Config:
     bank_design: str
     accept_failed_checks: bool
     printed_intervals: np.ndarray | None
-    estimator: EstimatorSettings
-    hysteresis: float
-    initial_index: int
-    initial_estimates: np.ndarray
-    amc_initial_estimate: float
-    appc_target_candidate: int
-    appc_target_theta: float
     reference_low: float
     reference_high: float
     reference_period: float
@@ -74,10 +80,18 @@ class Config:
     case: str
     seed: int
     duration: float
-    initial_state_range: float
     raw: dict = field(repr=False, compare=False, default_factory=dict)
+    # A node's own fields (None where the Config was parsed for another node, see parse_sections):
+    initial_state_range: float | None = None  # plant
+    estimator: EstimatorSettings | None = None  # supervisor, and below
+    hysteresis: float | None = None
+    initial_index: int | None = None
+    initial_estimates: np.ndarray | None = None
+    amc_initial_estimate: float | None = None
     switching_warmup: int = DEFAULT_WARMUP  # W of the signal max_average_warmup (samples)
     switching_forgetting: float = DEFAULT_FORGETTING  # λ of the signal forgetting
+    appc_target_candidate: int | None = None  # controller, and below
+    appc_target_theta: float | None = None
 
     @property
     def steps(self) -> int:
@@ -172,12 +186,13 @@ def _parse(source: str, text: str) -> dict[str, dict]:
     if not isinstance(document, Mapping):
         raise ConfigError(source, "(file)", "must be a mapping of node names to {ros__parameters: ...}")
     sections = {}
-    for node, body in document.items():
-        if node not in SECTIONS:
-            raise ConfigError(source, str(node), f"unknown node section (expected {', '.join(SECTIONS)})")
+    for key, body in document.items():
+        if key not in SECTIONS:
+            hint = f" (write '/**/{key}' so that ROS 2 hands it to the node in any namespace)" if key in NODES else ""
+            raise ConfigError(source, str(key), f"unknown node section (expected {', '.join(SECTIONS)}){hint}")
         if not isinstance(body, Mapping) or set(body) != {"ros__parameters"} or not isinstance(body["ros__parameters"], Mapping):
-            raise ConfigError(source, str(node), "must contain exactly one mapping 'ros__parameters'")
-        sections[node] = dict(body["ros__parameters"])
+            raise ConfigError(source, str(key), "must contain exactly one mapping 'ros__parameters'")
+        sections[SECTIONS[key]] = dict(body["ros__parameters"])
     return sections
 
 
@@ -227,12 +242,43 @@ def load_config(path, overrides: Mapping[str, Any] | None = None) -> Config:
 
 def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, Any] | None = None) -> Config:
     """Validate configuration text (see :func:`load_config`)."""
-    sections = _parse(source, text)
+    return parse_sections(_parse(source, text), source, overrides)
+
+
+def split_parameters(parameters: Mapping[str, Any], node: str) -> dict[str, dict]:
+    """Sections from one node's flat ROS parameters (dotted names): its own fields and the shared ones."""
+    sections: dict[str, dict] = {SHARED: {}, node: {}}
+    for name, value in parameters.items():
+        *parents, leaf = name.split(".")
+        target = sections[node if (parents or [leaf])[0] in NODE_FIELDS[node] else SHARED]
+        for part in parents:
+            target = target.setdefault(part, {})
+        target[leaf] = value
+    return sections
+
+
+def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[str, Any] | None = None,
+                   node: str | None = None) -> Config:
+    """Validate parsed sections (section name -> nested fields).
+
+    Parameters
+    ----------
+    sections : dict
+        ``{"/**": {...}, "plant": {...}, "supervisor": {...}, "controller": {...}}``.
+    source : str
+        What the errors name as the origin (a file, or a node's parameters).
+    overrides : mapping, optional
+        Dotted field names to replace before validation.
+    node : {'plant', 'supervisor', 'controller'}, optional
+        Validate only the shared section and this node's; the fields of the
+        other nodes' sections are then None in the returned Config.
+    """
     raw = copy.deepcopy(sections)
+    sections = copy.deepcopy(sections)
     r = _Reader(source, sections)
     _apply_overrides(r, overrides or {})
     g = "/**"
-    positive = dict(rule="> 0", check=lambda v: v > 0)
+    positive = _POSITIVE
     ts = r.number(g, "sample_time", **positive)
     mass = r.number(g, "plant_model.mass", **positive)
     friction = r.number(g, "plant_model.friction", rule=">= 0", check=lambda v: v >= 0)
@@ -301,9 +347,39 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
     case = r.choice(g, "scenario.case", CASES)
     seed = r.integer(g, "scenario.seed", rule=">= 0", check=lambda v: v >= 0)
     duration = r.number(g, "scenario.duration", rule="at least one sample", check=lambda v: v >= ts)
-    state_range = r.number("plant", "initial_state_range", rule=">= 0", check=lambda v: v >= 0)
+    def wanted(section: str) -> bool:
+        return node is None or node == section
 
-    s = "supervisor"
+    state_range = None
+    if wanted("plant"):
+        state_range = r.number("plant", "initial_state_range", rule=">= 0", check=lambda v: v >= 0)
+    supervisor = _supervisor_fields(r, family, n, lower, upper, omega) if wanted("supervisor") else {}
+    target_candidate = target_theta = None
+    if wanted("controller"):
+        c = "controller"
+        target_candidate = r.integer(c, "appc.target_candidate", rule=f"a candidate index in 1..{n}",
+                                     check=lambda v: 1 <= v <= n) - 1
+        target_theta = r.number(c, "appc.target_theta", rule=f"inside Ω = {omega.tolist()}",
+                                check=lambda v: omega[0] <= v <= omega[1])
+
+    extra = r.unused()
+    if extra:
+        section, name = extra[0].split(": ", 1)
+        r.fail(name, f"unknown field in section '{section}'")
+
+    return Config(
+        source=source, sample_time=ts, plant=plant, lower=lower, upper=upper, bank=bank, bank_design=design,
+        accept_failed_checks=accept_failed, printed_intervals=printed,
+        appc_target_candidate=target_candidate, appc_target_theta=target_theta,
+        reference_low=ref_low, reference_high=ref_high, reference_period=period, cases=cases,
+        scheme=scheme, theta=theta, case=case, seed=seed, duration=duration, initial_state_range=state_range,
+        raw=raw, **supervisor,
+    )
+
+
+def _supervisor_fields(r: _Reader, family, n: int, lower, upper, omega) -> dict:
+    """The supervisor's own section: estimators, switching, initial estimates (Config fields)."""
+    s, positive = "supervisor", _POSITIVE
     gain = r.number(s, "estimator.gain", **positive)
     delta0 = r.number(s, "estimator.delta0", rule="in (0, 1]", check=lambda v: 0 < v <= 1)
     nd_weight = r.number(s, "estimator.nd_weight", rule=">= 0", check=lambda v: v >= 0)
@@ -324,27 +400,10 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
         if not lower[i] <= th <= upper[i]:
             r.fail("multi_amc.initial_estimates", f"estimate {i + 1} = {th} is outside its subset [{lower[i]}, {upper[i]}]")
     amc_initial = r.number(s, "amc.initial_estimate", rule=f"inside Ω = {omega.tolist()}", check=lambda v: omega[0] <= v <= omega[1])
-
-    c = "controller"
-    target_candidate = r.integer(c, "appc.target_candidate", rule=f"a candidate index in 1..{n}", check=lambda v: 1 <= v <= n)
-    target_theta = r.number(c, "appc.target_theta", rule=f"inside Ω = {omega.tolist()}", check=lambda v: omega[0] <= v <= omega[1])
-
-    extra = r.unused()
-    if extra:
-        section, name = extra[0].split(": ", 1)
-        r.fail(name, f"unknown field in section '{section}'")
-
-    return Config(
-        source=source, sample_time=ts, plant=plant, lower=lower, upper=upper, bank=bank, bank_design=design,
-        accept_failed_checks=accept_failed, printed_intervals=printed,
-        estimator=EstimatorSettings(gain=gain, delta0=delta0, nd_weight=nd_weight, filter_poly=lam,
-                                    dead_zone=dead_zone),
-        hysteresis=hysteresis, initial_index=initial_index - 1, initial_estimates=initial,
-        amc_initial_estimate=amc_initial, appc_target_candidate=target_candidate - 1, appc_target_theta=target_theta,
-        reference_low=ref_low, reference_high=ref_high, reference_period=period, cases=cases,
-        scheme=scheme, theta=theta, case=case, seed=seed, duration=duration, initial_state_range=state_range,
-        raw=raw, switching_warmup=warmup, switching_forgetting=forgetting,
-    )
+    return dict(estimator=EstimatorSettings(gain=gain, delta0=delta0, nd_weight=nd_weight, filter_poly=lam,
+                                            dead_zone=dead_zone),
+                hysteresis=hysteresis, initial_index=initial_index - 1, initial_estimates=initial,
+                amc_initial_estimate=amc_initial, switching_warmup=warmup, switching_forgetting=forgetting)
 
 
 def _read_coefficient_bank(r: _Reader, g: str, n: int) -> ControllerBank:

@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 from multiamc_core.config import ConfigError, parse_config
 
 BASE = yaml.safe_load((pathlib.Path(__file__).resolve().parents[3] / "config" / "two_cart.yaml").read_text())
-G, SUP, CTRL, PLANT = "/**", "supervisor", "controller", "plant"
+G, SUP, CTRL, PLANT = "/**", "/**/supervisor", "/**/controller", "/**/plant"
 
 not_a_number = st.sampled_from(["fast", None, True, [1.0], {"a": 1}, math.nan, math.inf])
 non_positive = st.one_of(st.floats(-1e6, 0.0), not_a_number)

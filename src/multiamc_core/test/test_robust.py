@@ -92,14 +92,14 @@ def _mutated(path, section, dotted, value):
 
 
 @pytest.mark.parametrize("section, field, value, rule", [
-    ("supervisor", "switching.forgetting", 0.0, "(0, 1]"),
-    ("supervisor", "switching.forgetting", 1.5, "(0, 1]"),
-    ("supervisor", "switching.forgetting", "slow", "number"),
-    ("supervisor", "switching.warmup", -1, ">= 0"),
-    ("supervisor", "switching.warmup", 2.5, "whole"),
-    ("supervisor", "estimator.dead_zone", -0.1, ">= 0"),
+    ("/**/supervisor", "switching.forgetting", 0.0, "(0, 1]"),
+    ("/**/supervisor", "switching.forgetting", 1.5, "(0, 1]"),
+    ("/**/supervisor", "switching.forgetting", "slow", "number"),
+    ("/**/supervisor", "switching.warmup", -1, ">= 0"),
+    ("/**/supervisor", "switching.warmup", 2.5, "whole"),
+    ("/**/supervisor", "estimator.dead_zone", -0.1, ">= 0"),
     ("/**", "cases.noisy.signal", "median", "one of"),
-    ("supervisor", "switching.forget", 0.9, "unknown"),
+    ("/**/supervisor", "switching.forget", 0.9, "unknown"),
 ])
 def test_invalid_new_fields_are_named(section, field, value, rule):
     with pytest.raises(ConfigError) as err:
@@ -108,8 +108,8 @@ def test_invalid_new_fields_are_named(section, field, value, rule):
 
 
 def test_new_fields_load(config):
-    text = _mutated(CONFIG_DIR / "two_cart.yaml", "supervisor", "switching.warmup", 30)
-    text = _mutated_text(text, "supervisor", "estimator.dead_zone", 0.01)
+    text = _mutated(CONFIG_DIR / "two_cart.yaml", "/**/supervisor", "switching.warmup", 30)
+    text = _mutated_text(text, "/**/supervisor", "estimator.dead_zone", 0.01)
     cfg = parse_config(_mutated_text(text, "/**", "cases.noisy.signal", "max_average_warmup"))
     assert cfg.switching_warmup == 30 and cfg.estimator.dead_zone == 0.01
     assert cfg.cases["noisy"].signal == "max_average_warmup"

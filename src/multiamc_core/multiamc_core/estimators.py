@@ -109,6 +109,8 @@ class GradientEstimators:
         self.theta = np.broadcast_to(self._initial, (batch, self._initial.size)).copy()
         self._nd = np.zeros(batch)
         self._previous_y = np.zeros(batch)
+        self.keep_internals = False  # True: each step leaves its internals in self.internals (for analysis)
+        self.internals: EstimatorInternals | None = None
 
     def reset(self, past_outputs, past_inputs=None) -> None:
         """Initial estimates, n_d = 0, regressor filters on the true history (see RegressorFilters.reset)."""
@@ -127,6 +129,8 @@ class GradientEstimators:
         zeta, phi = self.regressor.step(y, u_prev)
         if not update:
             self._previous_y = np.asarray(y, dtype=float)
+            if self.keep_internals:
+                self._keep(zeta, phi, np.full_like(phi, np.nan), np.zeros_like(self.theta))
             return np.zeros_like(self.theta)
         self._nd = s.delta0 * self._nd + np.square(u_prev) + np.square(self._previous_y)
         self._previous_y = np.asarray(y, dtype=float)
@@ -138,4 +142,36 @@ class GradientEstimators:
         if s.dead_zone > 0:
             step = np.where(weighted > s.dead_zone * s.dead_zone, step, 0.0)
         self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # projection on Ω_i
+        if self.keep_internals:
+            self._keep(zeta, phi[:, 0], ms2[:, 0], eps * np.sqrt(ms2))
         return weighted
+
+    def _keep(self, zeta, phi, ms2, eps_ms) -> None:
+        """Copy this step's signals into :attr:`internals` (only with ``keep_internals``)."""
+        self.internals = EstimatorInternals(zeta=np.array(zeta, dtype=float), phi=np.array(phi, dtype=float),
+                                            ms2=np.array(ms2, dtype=float), nd=self._nd.copy(),
+                                            eps_ms=np.array(eps_ms, dtype=float))
+
+
+@dataclass(frozen=True)
+class EstimatorInternals:
+    """One step's signals of :class:`GradientEstimators`, kept for analysis (``keep_internals = True``).
+
+    Attributes
+    ----------
+    zeta, phi : ndarray (B,)
+        ζ(t) and φ(t).
+    ms2 : ndarray (B,)
+        m_s²(t) (NaN at t = 0, where nothing is updated).
+    nd : ndarray (B,)
+        n_d(t).
+    eps_ms : ndarray (B, N)
+        The signed normalised errors ε_i(t)·m_s(t) (0 at t = 0).
+    """
+
+    zeta: np.ndarray
+    phi: np.ndarray
+    ms2: np.ndarray
+    nd: np.ndarray
+    eps_ms: np.ndarray
+

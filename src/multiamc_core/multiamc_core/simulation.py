@@ -31,6 +31,7 @@ class Trajectories:
     sigma: np.ndarray | None
     beta: np.ndarray | None
     diverged: np.ndarray
+    internals: dict[str, np.ndarray] | None = None  # estimator internals over time (simulate(record_internals=True))
 
     @property
     def time(self) -> np.ndarray:
@@ -69,7 +70,7 @@ def reference_signal(config: Config, steps: int) -> np.ndarray:
 
 
 def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | None = None,
-             on_step: Callable[[int], None] | None = None) -> Trajectories:
+             on_step: Callable[[int], None] | None = None, record_internals: bool = False) -> Trajectories:
     """Run a batch of closed loops.
 
     Parameters
@@ -86,6 +87,10 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
         Defaults to the configuration's duration.
     on_step : callable, optional
         Progress hook, called with the number of steps done since its last call.
+    record_internals : bool, optional
+        Also return the estimators' internals in ``Trajectories.internals``:
+        ``zeta``, ``phi``, ``ms2``, ``nd`` (B, K), ``eps_ms`` (signed ε_i m_s) and
+        ``estimates`` (every θ_i) (B, K, M), ``performance`` J_i (B, K, M).
 
     A run whose |y| exceeds 1e6 or becomes non-finite is marked diverged; from
     then on its controller sees y = 0, so it cannot disturb the other runs.
@@ -103,6 +108,7 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
     out_beta = np.empty((b, steps, config.bank.size)) if mixing else None
     diverged = np.zeros(b, dtype=bool)
     u_prev = np.zeros(b)
+    recorder = _InternalsRecorder(loop.supervisor.estimators, steps) if record_internals else None
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(steps):
             y = plant.measure()
@@ -115,9 +121,30 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
             if mixing:
                 out_sigma[:, k] = out.sigma
                 out_beta[:, k] = out.beta
+            if recorder is not None:
+                recorder.record(k, out)
             if on_step is not None and (k + 1) % PROGRESS_EVERY == 0:
                 on_step(PROGRESS_EVERY)
     if on_step is not None and steps % PROGRESS_EVERY:
         on_step(steps % PROGRESS_EVERY)
     return Trajectories(scheme, config.sample_time, out_y, np.broadcast_to(y_ref, (b, steps)), out_u,
-                        out_th, out_sigma, out_beta, diverged)
+                        out_th, out_sigma, out_beta, diverged,
+                        internals=None if recorder is None else recorder.signals)
+
+
+class _InternalsRecorder:
+    """Collects the estimators' internals and the supervisor's estimates step by step (record_internals)."""
+
+    def __init__(self, estimators, steps: int):
+        estimators.keep_internals = True
+        self._estimators = estimators
+        b, m = estimators.theta.shape
+        self.signals = {name: np.empty((b, steps)) for name in ("zeta", "phi", "ms2", "nd")}
+        self.signals.update({name: np.empty((b, steps, m)) for name in ("eps_ms", "estimates", "performance")})
+
+    def record(self, k: int, out) -> None:
+        kept = self._estimators.internals
+        for name in ("zeta", "phi", "ms2", "nd", "eps_ms"):
+            self.signals[name][:, k] = getattr(kept, name)
+        self.signals["estimates"][:, k] = out.estimates
+        self.signals["performance"][:, k] = out.performance

@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from .design import ControllerBank, design_bank
-from .estimators import EstimatorSettings
+from .estimators import ErrorBounds, EstimatorSettings, delay_error_gain, noise_error_gain
 from .family import TwoCart
 from .polynomials import max_root_modulus, power_of_linear
 from .switching import DEFAULT_FORGETTING, DEFAULT_WARMUP, SIGNALS
@@ -43,6 +43,11 @@ class CaseConfig:
     noise_clip_sigma: float
     input_delay: int
     signal: str
+    # Robust options of the estimators in this case (defaults: the printed law, as before).
+    error_bound_delay: int = 0  # assumed bound on the unmodeled input delay (samples)
+    error_bound_noise: float = 0.0  # assumed bound d0 on |d| (N)
+    normalisation: str = "fixed"  # fixed: w = estimator.nd_weight | delay_bound: w = θ̄² G (ErrorBounds)
+    dead_zone: str = "fixed"  # fixed: estimator.dead_zone only | relative: also the relative dead zone
 
 
 @dataclass(frozen=True)
@@ -293,6 +298,7 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
             noise_clip_sigma=r.number(g, p + "noise_clip_sigma", **positive),
             input_delay=r.integer(g, p + "input_delay", rule="a whole number of samples >= 0", check=lambda v: v >= 0),
             signal=r.choice(g, p + "signal", SIGNALS),
+            **_read_case_robustness(r, g, p),
         )
 
     scheme = r.choice(g, "scenario.scheme", SCHEMES)
@@ -329,6 +335,7 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
     target_candidate = r.integer(c, "appc.target_candidate", rule=f"a candidate index in 1..{n}", check=lambda v: 1 <= v <= n)
     target_theta = r.number(c, "appc.target_theta", rule=f"inside Ω = {omega.tolist()}", check=lambda v: omega[0] <= v <= omega[1])
 
+    _check_case_robustness(r, cases, gain, delta0, lam)
     extra = r.unused()
     if extra:
         section, name = extra[0].split(": ", 1)
@@ -368,3 +375,52 @@ def _read_coefficient_bank(r: _Reader, g: str, n: int) -> ControllerBank:
     if num_len > den_len:
         r.fail("bank.numerators", "each candidate must be proper (deg S_i <= deg R_i)")
     return ControllerBank(numerators=np.array(nums), denominators=np.array(dens))
+
+
+NORMALISATIONS = ("fixed", "delay_bound")
+DEAD_ZONES = ("fixed", "relative")
+
+
+def _read_case_robustness(r: _Reader, g: str, p: str) -> dict:
+    """The optional robust fields of one case (see CaseConfig); absent fields keep the printed law."""
+    return dict(
+        error_bound_delay=r.integer(g, p + "error_bound_delay", 0, rule="a whole number of samples >= 0",
+                                    check=lambda v: v >= 0),
+        error_bound_noise=r.number(g, p + "error_bound_noise", 0.0, rule=">= 0", check=lambda v: v >= 0),
+        normalisation=r.choice(g, p + "normalisation", NORMALISATIONS, "fixed"),
+        dead_zone=r.choice(g, p + "dead_zone", DEAD_ZONES, "fixed"),
+    )
+
+
+def _check_case_robustness(r: _Reader, cases: dict, gain: float, delta0: float, lam) -> None:
+    """Each robust option needs the bound it is derived from (errors name the field)."""
+    for name, case in cases.items():
+        p = f"cases.{name}."
+        if case.normalisation == "delay_bound" and case.error_bound_delay < 1:
+            r.fail(p + "normalisation", f"'delay_bound' needs {p}error_bound_delay >= 1, got {case.error_bound_delay}")
+        if case.dead_zone == "relative":
+            if case.error_bound_delay < 1 and case.error_bound_noise <= 0:
+                r.fail(p + "dead_zone", f"'relative' needs {p}error_bound_delay >= 1 or {p}error_bound_noise > 0")
+            if not gain < 2:
+                r.fail(p + "dead_zone", f"'relative' needs estimator.gain < 2 (its threshold is 2/(2 - Γ)), got {gain}")
+        if case.error_bound_delay > 0 and not delta0 > max_root_modulus(lam) ** 2:
+            r.fail("estimator.delta0", f"must exceed the squared largest root of Λp ({max_root_modulus(lam) ** 2:.4g}) "
+                   f"for the delay bound of {p}error_bound_delay, got {delta0}")
+
+
+def case_error_bounds(config: Config, cases, upper) -> ErrorBounds | None:
+    """Per-run :class:`ErrorBounds` of a batch whose runs have the given cases; None where no case uses them.
+
+    ``upper`` holds the estimators' upper bounds U_i (θ̄ = max |U_i| for the derived normalisation).
+    """
+    chosen = [config.cases[c] for c in cases]
+    if all(c.normalisation == "fixed" and c.dead_zone == "fixed" for c in chosen):
+        return None
+    est = config.estimator
+    lam = est.filter_poly
+    theta_max = float(np.max(np.abs(upper)))
+    delay = np.array([delay_error_gain(config.family, lam, c.error_bound_delay, est.delta0) for c in chosen])
+    noise = noise_error_gain(config.family, lam) * np.array([c.error_bound_noise for c in chosen])
+    derived = np.array([c.normalisation == "delay_bound" for c in chosen])
+    return ErrorBounds(nd_weight=np.where(derived, theta_max**2 * delay**2, est.nd_weight), derived_nd=derived,
+                       delay_gain=delay, noise_gain=noise, relative=np.array([c.dead_zone == "relative" for c in chosen]))

@@ -11,7 +11,7 @@ import numpy as np
 
 from .family import AffinePlantFamily
 from .filters import FilterBank
-from .polynomials import pad_left
+from .polynomials import max_root_modulus, pad_left
 
 
 @dataclass(frozen=True)
@@ -111,6 +111,7 @@ class GradientEstimators:
         self._previous_y = np.zeros(batch)
         self.keep_internals = False  # True: each step leaves its internals in self.internals (for analysis)
         self.internals: EstimatorInternals | None = None
+        self.error_bounds: ErrorBounds | None = None  # per-run robust options; None: the printed law
 
     def reset(self, past_outputs, past_inputs=None) -> None:
         """Initial estimates, n_d = 0, regressor filters on the true history (see RegressorFilters.reset)."""
@@ -135,12 +136,16 @@ class GradientEstimators:
         self._nd = s.delta0 * self._nd + np.square(u_prev) + np.square(self._previous_y)
         self._previous_y = np.asarray(y, dtype=float)
         ms2 = (1.0 + phi * phi + s.nd_weight * self._nd)[:, None]
+        if self.error_bounds is not None:
+            ms2 = self.error_bounds.normalisation(phi, self._nd, ms2)
         phi = phi[:, None]
         eps = (zeta[:, None] - self.theta * phi) / ms2
         weighted = eps * eps * ms2
         step = s.gain * eps * phi
         if s.dead_zone > 0:
             step = np.where(weighted > s.dead_zone * s.dead_zone, step, 0.0)
+        if self.error_bounds is not None:
+            step = self.error_bounds.dead_zone(step, eps * ms2, self._nd, self.upper, s.gain)
         self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # projection on Ω_i
         if self.keep_internals:
             self._keep(zeta, phi[:, 0], ms2[:, 0], eps * np.sqrt(ms2))
@@ -175,3 +180,83 @@ class EstimatorInternals:
     nd: np.ndarray
     eps_ms: np.ndarray
 
+
+def delay_error_gain(family, filter_poly, delay: int, delta0: float, horizon: int = 5000) -> float:
+    """√G: the bound |θ*·(N_U/Λp)(z^-τ - 1)·u (t)| ≤ |θ*|·√G·√n_d(t) of an unmodeled input delay of τ samples.
+
+    With the delay the plant receives u(t - τ) where the parametric model assumes
+    u(t), so ζ - θ*φ gains η(t) = θ* Σ_j g_j u(t - j), g_j = h_(j-τ) - h_j, h the
+    impulse response of N_U/Λp (h_0 = 0: strictly proper). Cauchy-Schwarz with
+    the weights of n_d(t) = Σ_(j≥1) δ0^(j-1) (u(t-j)² + y(t-j)²) gives
+    |η(t)|² ≤ θ*² G n_d(t), G = Σ_(j≥1) g_j² δ0^-(j-1) = ‖(N_U/Λp)(z^-τ - 1)‖²_2δ0
+    (the paper's norm, up to the one-sample shift of n_d). Finite when δ0 exceeds
+    the square of Λp's largest root.
+    """
+    from scipy.signal import lfilter
+    lam = np.asarray(filter_poly, dtype=float)
+    if not delta0 > max_root_modulus(lam) ** 2:
+        raise ValueError(f"δ0 = {delta0} must exceed the squared largest root of Λp ({max_root_modulus(lam) ** 2:.4g})")
+    if delay == 0:
+        return 0.0
+    num = pad_left(np.trim_zeros(np.asarray(family.n_unknown, dtype=float), "f"), lam.size)
+    impulse = np.zeros(horizon)
+    impulse[0] = 1.0
+    h = lfilter(num, lam, impulse)
+    g = np.concatenate([np.zeros(delay), h[:-delay]]) - h
+    j = np.arange(1, horizon)
+    return float(np.sqrt(np.sum(g[1:] ** 2 * delta0 ** -(j - 1.0))))
+
+
+def noise_error_gain(family, filter_poly, horizon: int = 5000) -> float:
+    """‖N_U/Λp‖₁: |θ*·(N_U/Λp)·d (t)| ≤ |θ*|·‖N_U/Λp‖₁·d0 for an input disturbance |d| ≤ d0."""
+    from scipy.signal import lfilter
+    lam = np.asarray(filter_poly, dtype=float)
+    num = pad_left(np.trim_zeros(np.asarray(family.n_unknown, dtype=float), "f"), lam.size)
+    impulse = np.zeros(horizon)
+    impulse[0] = 1.0
+    return float(np.abs(lfilter(num, lam, impulse)).sum())
+
+
+@dataclass(frozen=True)
+class ErrorBounds:
+    """Per-run robust options built on an assumed modelling-error bound (a batch of B runs).
+
+    The bound on the model error η = ζ - θ*φ of an estimator projected on
+    [L_i, U_i] is ``η̄_i(t) = |U_i|·(delay_gain·√n_d(t) + noise_gain)``
+    (see :func:`delay_error_gain`, :func:`noise_error_gain`).
+
+    Attributes
+    ----------
+    nd_weight : ndarray (B,)
+        w of m_s² = 1 + φ² + w n_d per run; where ``derived_nd`` it is
+        ``θ̄² G`` (θ̄ = the largest |U_i|), so that w·n_d ≥ η_delay² and |η_delay|/m_s ≤ 1.
+    derived_nd : ndarray of bool (B,)
+        Runs whose normalisation uses ``nd_weight`` instead of the settings' w.
+    delay_gain, noise_gain : ndarray (B,)
+        √G and ‖N_U/Λp‖₁·d0 of each run's assumed bound (0: none).
+    relative : ndarray of bool (B,)
+        Runs with the relative dead zone: θ_i is updated only while
+        |ζ - θ_i φ| > 2/(2 - Γ)·η̄_i(t), the threshold above which the update
+        cannot increase |θ* - θ_i| when θ* ∈ [L_i, U_i].
+    """
+
+    nd_weight: np.ndarray
+    derived_nd: np.ndarray
+    delay_gain: np.ndarray
+    noise_gain: np.ndarray
+    relative: np.ndarray
+
+    def normalisation(self, phi, nd, ms2) -> np.ndarray:
+        """m_s² (B, 1): the derived weight where ``derived_nd``, else ``ms2`` as computed."""
+        if not self.derived_nd.any():
+            return ms2
+        derived = (1.0 + phi * phi + self.nd_weight * nd)[:, None]
+        return np.where(self.derived_nd[:, None], derived, ms2)
+
+    def dead_zone(self, step, error, nd, upper, gain) -> np.ndarray:
+        """The update ``step`` (B, N), zeroed where the relative dead zone holds it; ``error`` = ζ - θ_i φ."""
+        if not self.relative.any():
+            return step
+        bound = np.abs(upper)[None, :] * (self.delay_gain * np.sqrt(nd) + self.noise_gain)[:, None]
+        outside = np.abs(error) > 2.0 / (2.0 - gain) * bound
+        return np.where(self.relative[:, None] & ~outside, 0.0, step)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import Config
+from .config import Config, case_error_bounds
 from .design import closed_loop
 from .estimators import GradientEstimators
 from .mixer import Mixer
@@ -37,6 +37,7 @@ def build_supervisor(config: Config, scheme: str, cases) -> Supervisor:
         switch = None
     else:
         raise ValueError(f"unknown scheme {scheme!r}")
+    estimators.error_bounds = case_error_bounds(config, cases, estimators.upper)  # None: the printed law
     signals = PerformanceSignals(signal_kinds(config, cases), estimators.theta.shape,
                                  warmup=config.switching_warmup, forgetting=config.switching_forgetting)
     mixer = None if scheme == "appc" else Mixer(config.lower, config.upper)

@@ -54,7 +54,10 @@ says that the criterion was not met.
 Departures are counted against the paper's Section 6 (`config/paper_as_printed.yaml`), one per knob that differs:
 bank design (printed coefficients; every variant here designs by pole placement, as SPEC §1.2 requires),
 design pole (≠ 0.85, the printed Λp root the default's A* uses), subsets Ω_i, Λp gain, n_d weight,
-ideal-case signal ((14) printed), noisy-case signal ((15) printed), dead zone (none printed)."""
+ideal-case signal ((14) printed), noisy-case signal ((15) printed), dead zone (none printed),
+and (added with the variants of the noisy-case excursion, before their results were run through this criterion)
+noisy-case n_d weight rule (derived from the delay bound; printed: the fixed w = 1) and noisy-case relative dead
+zone (none printed), each counted on its own even where the fixed n_d weight already departs."""
 
 
 @dataclass
@@ -66,6 +69,7 @@ class Variant:
     edits: dict = field(default_factory=dict)  # (section, dotted field) -> value
     subsets: str | None = None
     dead_zone: str | None = None  # 'floor' | 'bound': computed from the noise (see noise_bound)
+    robust: tuple = ()  # noisy-case options on the assumed error bound: 'nd' (derived n_d weight), 'rdz' (relative dead zone)
 
 
 def _noisy(signal, **extra):
@@ -79,6 +83,15 @@ SIGNAL_VARIANTS = [
     (f"warmup-{WARMUP}", f"noisy case: (15) with a warm-up W = {WARMUP}", _noisy("max_average_warmup", switching__warmup=WARMUP)),
 ] + [(f"forget-{lam:g}", f"noisy case: forgetting cost, λ = {lam:g}", _noisy("forgetting", switching__forgetting=lam))
      for lam in FORGETTING]
+
+# The remedies of the excursion at the reference steps (docs/noisy_case.md): options of the noisy case built on
+# the assumed bound of its modelling error (the 1-sample delay, and |d| ≤ 3σ), zero in the ideal case.
+ROBUST_VARIANTS = [
+    ("nd-delay", "n_d weight derived from the delay bound (w = θ̄²‖(N_U/Λp)(z⁻¹−1)‖²_2δ0)", ("nd",)),
+    ("rdz", "relative dead zone at 2/(2−Γ) × the error bound", ("rdz",)),
+    ("nd-delay+rdz", "both", ("nd", "rdz")),
+]
+ROBUST_WHAT = {"nd": "derived n_d weight", "rdz": "relative dead zone"}
 
 VARIANTS = (
     [Variant("default", "config/two_cart.yaml as it is"),
@@ -96,6 +109,12 @@ VARIANTS = (
        Variant("pole-0.9+delayed", "pole 0.9 and its delayed subsets", {("/**", "bank.pole"): 0.9}, subsets="delayed")]
     + [Variant(f"pole-0.9+delayed+{n}", f"pole 0.9, its delayed subsets; {w}", {("/**", "bank.pole"): 0.9, **e},
                subsets="delayed") for n, w, e in SIGNAL_VARIANTS[1:3]]
+    + [Variant(n, f"noisy case: {w}", robust=r) for n, w, r in ROBUST_VARIANTS[:2]]
+    + [Variant(f"delayed+{n}", f"delayed subsets, (15); {w}", subsets="delayed", robust=r) for n, w, r in ROBUST_VARIANTS[:2]]
+    + [Variant(f"delayed+forget-0.99+{n}", f"the robust file's departures (delayed subsets, forgetting λ = 0.99); {w}",
+               _noisy("forgetting", switching__forgetting=0.99), subsets="delayed", robust=r) for n, w, r in ROBUST_VARIANTS]
+    + [Variant("delayed+sum+nd-delay", "delayed subsets; noisy case switches on (14); derived n_d weight",
+               _noisy("sum"), subsets="delayed", robust=("nd",))]
 )
 
 
@@ -135,12 +154,28 @@ def build(base_text: str, variant: Variant):
         g0 = float(f"{g0:.3g}")
         set_field(doc, "supervisor", "estimator.dead_zone", g0)
         notes.append(f"g0 = {g0:g}")
+    if variant.robust:
+        noisy = config.cases["noisy"]
+        d0 = noisy.noise_clip_sigma * np.sqrt(noisy.noise_variance)  # |d| ≤ 3σ: the clipped noise's bound
+        set_field(doc, "/**", "cases.noisy.error_bound_delay", DELAY)
+        if "rdz" in variant.robust:
+            set_field(doc, "/**", "cases.noisy.error_bound_noise", round(float(d0), 6))
+            set_field(doc, "/**", "cases.noisy.dead_zone", "relative")
+        if "nd" in variant.robust:
+            set_field(doc, "/**", "cases.noisy.normalisation", "delay_bound")
+        notes.append(", ".join(f"{ROBUST_WHAT[k]}" for k in variant.robust) + f" (τ̄ = {DELAY}"
+                     + (f", d0 = {d0:g}" if "rdz" in variant.robust else "") + ")")
     if variant.subsets == "delayed":
         proposal = propose_robust_subsets(config, DELAY)
         set_field(doc, "/**", "subsets.lower", [round(float(v), 4) for v in proposal.lower])
         set_field(doc, "/**", "subsets.upper", [round(float(v), 4) for v in proposal.upper])
         notes.append(f"margin {proposal.margin:g}")
     config = parse_config(yaml.safe_dump(doc, allow_unicode=True), variant.name)
+    if "nd" in variant.robust:
+        from multiamc_core.estimators import delay_error_gain
+        est = config.estimator
+        root = delay_error_gain(config.family, est.filter_poly, DELAY, est.delta0)
+        notes.append(f"w = {config.plant.omega[1]:g}² × {root ** 2:.3g} = {(config.plant.omega[1] * root) ** 2:.3g}")
     return config, doc, notes
 
 
@@ -163,6 +198,10 @@ def departures(config, printed) -> list[str]:
             out.append(f"{case} signal")
     if config.estimator.dead_zone != printed.estimator.dead_zone:
         out.append("dead zone")
+    if config.cases["noisy"].normalisation != printed.cases["noisy"].normalisation:
+        out.append("noisy n_d weight rule")
+    if config.cases["noisy"].dead_zone != printed.cases["noisy"].dead_zone:
+        out.append("noisy relative dead zone")
     return out
 
 
@@ -255,8 +294,8 @@ def _f(v, d=3):
 
 def summary_table(results, winner) -> list[str]:
     lines = ["| variant | what | departures | C2 d=0 (worst root) | C2 d=1 (worst root) | verify d=1 | diverged (ideal/noisy) "
-             "| orderings ideal | orderings noisy | faster conv. ideal | faster conv. noisy | eligible |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| orderings ideal | orderings noisy | faster conv. ideal | faster conv. noisy | noisy RMS M/A | eligible |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         c0, c1 = r.checks[0], r.checks[DELAY]
         cell = lambda c: f"{sum(ok for *_, ok in r.ordering_cells(c))}/{len(r.ordering_cells(c))}"
@@ -267,7 +306,7 @@ def summary_table(results, winner) -> list[str]:
             f"| {name} | {what} | {len(r.departures)} | {'holds' if c0.c2_holds else 'FAILS'} ({c0.c2_worst_root:.4f}) "
             f"| {'holds' if c1.c2_holds else 'FAILS'} ({c1.c2_worst_root:.4f}) | {'pass' if c1.ok and c0.ok else 'FAIL'} "
             f"| {r.diverged('ideal')}/{r.diverged('noisy')} | {cell('ideal')} | {cell('noisy')} | {fast('ideal')} "
-            f"| {fast('noisy')} | {'yes' if r.eligible() else 'no'} |")
+            f"| {fast('noisy')} | {r.noisy_ratio():.5f} | {'yes' if r.eligible() else 'no'} |")
     return lines
 
 
@@ -312,9 +351,9 @@ def misses(r: Result) -> list[str]:
 
 README_TEXT = """\
 Two configurations ship. `config/two_cart.yaml` (the default) makes only the departures without which the printed
-example does not run at all; `config/two_cart_robust.yaml` adds two more, chosen by `scripts/ablation.py` (criterion,
-all variants and numbers in `results/ablation.md`), that make the noisy case (input noise + the 1-sample unmodeled
-delay) work. Reproduce with `.venv/bin/python scripts/monte_carlo.py` and
+example does not run at all; `config/two_cart_robust.yaml` adds three more, chosen by `scripts/ablation.py`
+(criterion, all variants and numbers in `results/ablation.md`), that make the noisy case (input noise + the 1-sample
+unmodeled delay) work; its ideal case is the default's. Reproduce with `.venv/bin/python scripts/monte_carlo.py` and
 `.venv/bin/python scripts/monte_carlo.py --config config/two_cart_robust.yaml` (20 runs per θ*, seed 0; the tables
 below are those runs).
 
@@ -323,28 +362,36 @@ What each departure does, and why:
 - **Bank designed by pole placement** (both files): the printed Table 1 bank stabilises no θ with C1..C6
   (`scripts/verify_bank.py config/paper_as_printed.yaml`), so the bank is redesigned for the printed nominal
   stiffnesses at A* = (z − 0.85)^7.
-- **Monic Λp and n_d weight 0** (both files): with the printed scaling the estimator barely moves (Δθ ≈ 3·10⁻⁵ in
-  100 s). The ablation confirms that any n_d weight ≥ 10⁻² makes AMC and APPC diverge at small θ*, and w = 1
-  makes most runs of every scheme diverge.
+- **Monic Λp and n_d weight 0** (both files, and the robust file's ideal case): with the printed scaling the
+  estimator barely moves (Δθ ≈ 3·10⁻⁵ in 100 s). The ablation confirms that any fixed n_d weight ≥ 10⁻² makes AMC
+  and APPC diverge at small θ*, and w = 1 makes most runs of every scheme diverge.
 - **Subsets inside the delayed stability intervals** (robust file): with the 1-sample delay, Ω_1, Ω_2 and Ω_5 stick
   out of their candidates' stability intervals and the blended loop is unstable for θ ≈ 0.08–0.17 (C2 fails, worst
   root 1.008). `scripts/verify_bank.py --delay 1 --propose` shrinks every delayed interval by 5 % (log scale) and
   centres each overlap on the neighbours' common stretch; C2 then holds with the delay (worst root 0.988) and
-  without it (0.985). The price: AMC uses the same Ω_i in its mixer and gets worse (its RMS for θ* ≤ 1 is up
-  ≈ 20 % in the ideal case and ≈ 8 % in the noisy case; see 'Price' in `results/ablation.md`).
-- **Forgetting cost in the noisy case** (robust file): the running maximum of (15) is fixed by the first transient,
-  so the switching freezes on whichever estimator looked best then. J_i(t) = λ J_i(t−1) + (ε_i m_s)² with
-  λ = 0.99 (memory ≈ 10 s) keeps ranking the estimators by their recent errors. It is bounded but not monotone,
-  so assumption A1 of the HSL lemma, and with it the guarantee of finitely many switches, is lost; the hysteresis
-  h still prevents chattering (about one switch per run was measured).
+  without it (0.985). The price: AMC uses the same Ω_i in its mixer and gets worse (see 'Price' in
+  `results/ablation.md`).
+- **n_d weight derived from the delay bound, noisy case** (robust file): at every reference step the controllers'
+  input jumps (|u| ≈ 1300 at θ* = 0.1), the one-sample delay's model error η = θ*(N_U/Λp)(z⁻¹ − 1)u is then about
+  a fifth of θ*φ and in quadrature with it, and with m_s² = 1 + φ² the gradient law follows it: the estimate swings
+  by up to ±40 % and crosses into the neighbouring subset's overlap, so the final controller's weight leaves
+  [0.95, 1] after each step and the convergence time is set by the last step at 90 s (docs/noisy_case.md, with the
+  figure). m_s² = 1 + φ² + w·n_d with w = θ̄²·Σ_j g_j² δ0^-(j−1) (g the impulse response of (N_U/Λp)(z⁻¹ − 1),
+  θ̄ = 3.5, so w = 7.48·10⁻⁵) makes w·n_d ≥ η_delay² for every θ* ∈ Ω: it is the paper's dynamic normalisation with
+  its weight sized by the assumed delay instead of 1, and it cuts the step's normalised gain about tenfold.
+- **Switching on (14) in the noisy case** (robust file): the running maximum of (15) is fixed by the first transient,
+  so the switching freezes on whichever estimator looked best then. With the derived normalisation the sum (14)
+  and the forgetting cost λ = 0.99 give the same orderings and convergence times; (14) wins the pre-stated tie-break
+  (noisy RMS ratio) by 0.03 %. Under persistent noise every J_i of (14) grows without bound, so assumption A2 of the
+  HSL lemma (one bounded J), and with it the guarantee of finitely many switches, is lost; the hysteresis h still
+  prevents chattering (about one switch per run was measured).
 
-Neither of the two added departures is enough alone: the delayed subsets with (15) still freeze (Multi-AMC worse than
-AMC at every θ* ≤ 1), and the forgetting cost (or (14)) with the printed subsets diverges in 11–17 of the 280 noisy
-runs of two seeds (all at θ* = 0.2, next to the band θ ≈ 0.08–0.17 where C2 fails with the delay). A warm-up of 50 samples before (15)'s maximum
-starts changes nothing, and a dead zone (Remark 2) either changes nothing (at the noise floor) or makes AMC and APPC
-diverge (at the noise bound over Ω). Where the robust file still misses: see "Where the chosen configuration misses"
-in `results/ablation.md` (mainly: in the noisy case Multi-AMC's convergence time is no better than AMC's at small θ*,
-because the delay-biased estimate makes an excursion after the last reference step at 90 s in both schemes).
+Not enough, or harmful: the delayed subsets with (15) still freeze; (14) or the forgetting cost with the printed
+subsets diverges in 11–17 of the 280 noisy runs of two seeds (next to the band where C2 fails with the delay); a
+warm-up of 50 samples before (15)'s maximum starts changes nothing; a fixed dead zone (Remark 2) either changes
+nothing (at the noise floor) or makes AMC and APPC diverge (at the noise bound over Ω); the relative dead zone
+(no update while |ζ − θ_i φ| ≤ 2/(2 − Γ) times the error bound) keeps Multi-AMC fast but freezes AMC's and APPC's
+single estimator, whose bound must hold over all of Ω (θ̄ = 3.5), so they diverge at θ* = 0.05 and 0.1.
 """
 
 
@@ -403,10 +450,28 @@ def write_report(path, results, winner, eligible, args, command, wall):
         "",
         CRITERION,
         "",
+        "The five clauses and the tie rules are those of the first ablation; the variants of the excursion at the "
+        "reference steps (`nd-delay`, `rdz` and their combinations, docs/noisy_case.md) were added later with their "
+        "two departure knobs, and judged by the same rules.",
+        "",
+        "## Why the noisy case needed more (the mechanism)",
+        "",
+        "With the robust file of the first ablation (`delayed+forget-0.99`), Multi-AMC's convergence time in the noisy "
+        "case was no better than AMC's for θ* ≤ 0.2: at every reference step the 1-sample delay's model error, about a "
+        "fifth of θ*φ and in quadrature with it, is followed by the gradient law at nearly its full normalised gain "
+        "(φ² ≫ 1 at small θ*), the estimate swings by up to ±40 % into the neighbouring subset's overlap, and the "
+        "step at 90 s sets the convergence time of both schemes. The noise alone does nothing of the kind. Evidence, "
+        "derivation of the remedies and the figures: `docs/noisy_case.md`, "
+        "`docs/figures/drift_mechanism.png` (`.venv/bin/python scripts/drift_mechanism.py`).",
+        "",
+        "![θσ, θ_i, ε_i m_s, m_s², n_d, φ and η around the steps: noisy, noise only, delay only]"
+        "(../docs/figures/drift_mechanism.png)",
+        "",
         "## Variants",
         "",
         "Orderings: (case, seed, θ*) cells meeting criteria 3 (θ* ≤ 1) and 4 (θ* = 2). Faster conv.: θ* ≤ 1 where "
-        "Multi-AMC's convergence time is below AMC's, per seed. Departures are listed per variant below.",
+        "Multi-AMC's convergence time is below AMC's, per seed. Noisy RMS M/A: the tie-break, mean over θ* ≤ 1 and the "
+        "seeds of Multi-AMC's RMS / AMC's in the noisy case. Departures are listed per variant below.",
         "",
         *summary_table(results, winner),
         "",
@@ -429,7 +494,8 @@ def write_report(path, results, winner, eligible, args, command, wall):
                          if t <= ORDER_THETA_MAX and winner.mean(case, t, sc, "rms") and base.mean(case, t, sc, "rms")]
                 out.append(f"- {case}, {sc}: ×{np.mean(ratio):.3f}")
     out.append("")
-    for r in [winner] + [by_name["default"]] * (winner.variant.name != "default"):
+    shown = [winner] + ([by_name["default"]] if "default" in by_name and winner.variant.name != "default" else [])
+    for r in shown:
         for case in ("ideal", "noisy"):
             out += [f"### {r.variant.name}: {case} case", "", *detail_table(r, case), ""]
     for case in ("noisy", "ideal"):

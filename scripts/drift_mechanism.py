@@ -12,6 +12,7 @@ per-step summary. The estimator internals come from
 ``simulate(..., record_internals=True)``.
 
     .venv/bin/python scripts/drift_mechanism.py            # → docs/figures/drift_mechanism.png
+    .venv/bin/python scripts/drift_mechanism.py --table    # the excursion against the β band, every θ* ≤ 1
     .venv/bin/python scripts/drift_mechanism.py --param cases.noisy.error_bound_delay:=1 \\
         --param cases.noisy.normalisation:=delay_bound --output docs/figures/drift_remedy.png
 """
@@ -84,6 +85,28 @@ def summary(label, config, tr, theta):
             f"max|η| {np.abs(eta[w]).max():.4f}; max|η|/m_s {np.max(np.abs(eta[w]) / ms):.4f}; "
             f"max m_s² {i['ms2'][0, w].max():8.2f}; max n_d {i['nd'][0, w].max():9.3g}; "
             f"max|ε_σ m_s| {np.abs(i['eps_ms'][0, w, sigma_final]).max():.4f}")
+    return "\n".join(lines)
+
+
+def excursion_table(config_path, extra, seed) -> str:
+    """Markdown table: per θ*, the final subset's β ≥ 0.95 band against θσ's range after the step at 90 s."""
+    from multiamc_core.paper import PAPER_THETAS
+    lines = ["| θ* | final σ | β_σ ≥ 0.95 for θ in | θσ after the step at 90 s | max φ² | Γφ²/m_s² at max φ² | "
+             "max abs(η)/m_s | conv. s |", "|---|---|---|---|---|---|---|---|"]
+    for theta in [t for t in PAPER_THETAS if t <= 1.0]:
+        config, tr = run(config_path, extra, theta, seed)
+        i, t = tr.internals, tr.time
+        sigma = int(tr.sigma[0, -1])
+        lo, hi = band(config, sigma)
+        w = (t >= 90.0) & (t <= 90.0 + AFTER_S)
+        th = tr.theta_sigma[0, w]
+        phi2, ms2 = i["phi"][0, w] ** 2, i["ms2"][0, w]
+        k = int(np.argmax(phi2))
+        eta = np.abs(i["zeta"][0, w] - theta * i["phi"][0, w]) / np.sqrt(ms2)
+        lines.append(f"| {theta:g} | {sigma + 1} | [{lo:.4f}, {hi:.4f}] | [{th.min():.4f}, {th.max():.4f}] "
+                     f"({th.min() / theta:.2f}–{th.max() / theta:.2f} θ*) | {phi2.max():.2f} "
+                     f"| {config.estimator.gain * phi2[k] / ms2[k]:.3f} | {eta.max():.4f} "
+                     f"| {tr.metrics()['convergence_s'][0]:.1f} |")
     return "\n".join(lines)
 
 
@@ -160,6 +183,8 @@ def main(argv=None) -> int:
     parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
                         help="extra override applied to all three runs (repeatable)")
     parser.add_argument("--output", default=str(ROOT / "docs" / "figures" / "drift_mechanism.png"))
+    parser.add_argument("--table", action="store_true",
+                        help="no figure: per θ* ≤ 1 of the paper, the noisy run's excursion after the step at 90 s")
     args = parser.parse_args(argv)
     import yaml
     extra = {}
@@ -168,6 +193,9 @@ def main(argv=None) -> int:
         if not sep:
             _cli.fail(f"--param expects NAME:=VALUE, got {item!r}")
         extra[name] = yaml.safe_load(text)
+    if args.table:
+        print(excursion_table(args.config, extra, args.seed))
+        return 0
     results = []
     for label, overrides, colour, style in RUNS:
         config, tr = run(args.config, {**extra, **overrides}, args.theta, args.seed)

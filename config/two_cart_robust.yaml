@@ -1,13 +1,17 @@
-# The delay-robust scenario: config/two_cart.yaml plus two departures chosen by
-# scripts/ablation.py (criterion and numbers in results/ablation.md):
+# The delay-robust scenario: config/two_cart.yaml plus three departures chosen by
+# scripts/ablation.py (criterion and numbers in results/ablation.md; why in docs/noisy_case.md):
 #  - subsets Ω_i proposed by `scripts/verify_bank.py --delay 1 --propose`: each
 #    lies inside its candidate's stability interval WITH the 1-sample delay
 #    (margin 5 %, overlaps centred between neighbours), so assumption C2 holds
 #    with the delay (worst max|root| 0.988) as well as without it (0.985);
-#  - the noisy case switches on the exponentially forgotten cost
-#    J_i(t) = λ J_i(t-1) + (ε_i m_s)², λ = 0.99 (memory ≈ 10 s), instead of (15),
+#  - the noisy case's n_d weight is derived from the assumed bound on the unmodeled
+#    delay (1 sample): w = θ̄²·G, G = Σ_j g_j² δ0^-(j-1) for the impulse response g of
+#    (N_U/Λp)(z⁻¹ − 1), θ̄ = 3.5, so that w·n_d ≥ η_delay² (w = 7.48e-05). Without it the
+#    estimate follows the delay's error during every reference step's transient and
+#    crosses into the neighbouring subset (β_σ < 0.95) at 30, 60 and 90 s;
+#  - the noisy case switches on the sum (14), J_i(t) = Σ (ε_i m_s)², instead of (15),
 #    whose running maximum is fixed by the first transient and freezes the switching.
-# Everything else as in two_cart.yaml (which keeps the printed subsets).
+# The ideal case is exactly config/two_cart.yaml's law (n_d weight 0, signal (14)).
 /**:
   ros__parameters:
     sample_time: 0.1            # Ts (s)
@@ -36,7 +40,9 @@
         noise_variance: 0.01    # white input noise d, clipped to ±3σ
         noise_clip_sigma: 3.0
         input_delay: 1          # the unmodeled delay τ = Ts
-        signal: forgetting      # J_i(t) = λ J_i(t-1) + (ε_i m_s)² (printed: max_average, (15))
+        signal: sum             # switching signal (14) (printed for this case: max_average, (15))
+        error_bound_delay: 1    # assumed bound on the unmodeled input delay (samples)
+        normalisation: delay_bound  # n_d weight w = θ̄² G from that bound (printed: w = 1)
     scenario:                   # one run; the scripts override these
       scheme: multi-amc         # multi-amc | amc | appc
       theta: 0.05               # true stiffness θ* (N/m)
@@ -51,14 +57,12 @@ supervisor:
     estimator:
       gain: 0.5                 # Γ
       delta0: 0.99              # δ0
-      nd_weight: 0.0            # w in m_s² = 1 + φ² + w n_d (printed: 1)
+      nd_weight: 0.0            # w in m_s² = 1 + φ² + w n_d (printed: 1); the noisy case derives its own
       filter_pole: 0.85         # Λp = filter_gain (z - filter_pole)^4
       filter_gain: 1.0          # printed: 0.15^-4 = 1975.31
     switching:
       hysteresis: 0.05          # h
       initial_index: 7          # i0 (1-based)
-      forgetting: 0.99          # λ of the signal 'forgetting' (1 would be (14))
-      warmup: 0                 # W of the signal 'max_average_warmup' (unused here)
     # estimator.dead_zone (Remark 2) is left at its default 0: no dead zone
     amc:
       initial_estimate: 1.77    # θ(0) of the single estimator (AMC, APPC)

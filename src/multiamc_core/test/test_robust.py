@@ -152,8 +152,10 @@ def test_robust_configuration_passes_the_bank_check_with_and_without_the_delay(r
         report = verify_bank(robust, delay=delay)
         assert report.ok, delay
     assert verify_bank(robust, delay=1).c2_worst_root == pytest.approx(0.988, abs=1e-3)
-    assert robust.cases["noisy"].signal == "forgetting" and robust.switching_forgetting == 0.99
-    assert robust.cases["ideal"].signal == "sum"
+    noisy, ideal = robust.cases["noisy"], robust.cases["ideal"]
+    assert noisy.signal == "sum" and noisy.normalisation == "delay_bound" and noisy.error_bound_delay == 1
+    assert noisy.dead_zone == "fixed"
+    assert (ideal.signal, ideal.normalisation, ideal.dead_zone) == ("sum", "fixed", "fixed")  # the ideal case as printed-default
 
 
 @pytest.fixture(scope="module")
@@ -176,3 +178,11 @@ def test_robust_configuration_converges_faster_in_the_ideal_case(robust_rows):
     faster = sum(robust_rows["ideal", t, "multi-amc"].convergence_s < robust_rows["ideal", t, "amc"].convergence_s
                  for t in PAPER_THETAS[:-1])
     assert faster >= 5
+
+
+def test_robust_configuration_converges_faster_in_the_noisy_case(robust_rows):
+    """The reference steps no longer throw the estimate out of its final controller's band (docs/noisy_case.md)."""
+    faster = sum(robust_rows["noisy", t, "multi-amc"].convergence_s < robust_rows["noisy", t, "amc"].convergence_s
+                 for t in PAPER_THETAS[:-1])
+    assert faster >= 4
+    assert all(robust_rows["noisy", t, "multi-amc"].convergence_s < 10 for t in PAPER_THETAS[:3])  # was 94-98 s

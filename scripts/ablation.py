@@ -462,7 +462,7 @@ def write_report(path, results, winner, eligible, args, command, wall):
         "(φ² ≫ 1 at small θ*), the estimate swings by up to ±40 % into the neighbouring subset's overlap, and the "
         "step at 90 s sets the convergence time of both schemes. The noise alone does nothing of the kind. Evidence, "
         "derivation of the remedies and the figures: `docs/noisy_case.md`, "
-        "`docs/figures/drift_mechanism.png` (`.venv/bin/python scripts/drift_mechanism.py`).",
+        "`docs/figures/drift_mechanism.png` (`.venv/bin/python scripts/drift_mechanism.py --previous`).",
         "",
         "![θσ, θ_i, ε_i m_s, m_s², n_d, φ and η around the steps: noisy, noise only, delay only]"
         "(../docs/figures/drift_mechanism.png)",

@@ -11,10 +11,13 @@ it plots θσ, every θ_i, every ε_i·m_s, m_s², n_d, φ and the model error
 per-step summary. The estimator internals come from
 ``simulate(..., record_internals=True)``.
 
-    .venv/bin/python scripts/drift_mechanism.py            # → docs/figures/drift_mechanism.png
-    .venv/bin/python scripts/drift_mechanism.py --table    # the excursion against the β band, every θ* ≤ 1
-    .venv/bin/python scripts/drift_mechanism.py --param cases.noisy.error_bound_delay:=1 \\
-        --param cases.noisy.normalisation:=delay_bound --output docs/figures/drift_remedy.png
+    .venv/bin/python scripts/drift_mechanism.py --previous          # → docs/figures/drift_mechanism.png
+    .venv/bin/python scripts/drift_mechanism.py                     # → docs/figures/drift_remedy.png
+    .venv/bin/python scripts/drift_mechanism.py --previous --table  # the excursion against the β band, θ* ≤ 1
+
+``--previous`` runs config/two_cart_robust.yaml as it was before the derived
+normalisation (the noisy case with the fixed n_d weight 0 and the forgetting
+cost λ = 0.99); without it, the file as it is.
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ import _cli
 ROOT = _cli.ROOT
 STEPS_S = (30.0, 60.0, 90.0)  # the reference's steps inside a 100 s run
 BEFORE_S, AFTER_S = 1.0, 7.0  # window around each step
+PREVIOUS = {"cases.noisy.normalisation": "fixed", "cases.noisy.signal": "forgetting", "switching.forgetting": 0.99}
 RUNS = (("noisy (noise + delay)", {}, "k", "-"),
         ("noise, no delay", {"cases.noisy.input_delay": 0}, "tab:blue", "-"),
         ("delay, no noise", {"cases.noisy.noise_variance": 0.0}, "tab:red", "--"))
@@ -182,7 +186,10 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="Monte Carlo seed; run 0 of it is used (default 0)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
                         help="extra override applied to all three runs (repeatable)")
-    parser.add_argument("--output", default=str(ROOT / "docs" / "figures" / "drift_mechanism.png"))
+    parser.add_argument("--previous", action="store_true",
+                        help="the robust file before the derived normalisation (fixed n_d weight, forgetting λ = 0.99)")
+    parser.add_argument("--output", default=None,
+                        help="figure (default: docs/figures/drift_mechanism.png with --previous, else drift_remedy.png)")
     parser.add_argument("--table", action="store_true",
                         help="no figure: per θ* ≤ 1 of the paper, the noisy run's excursion after the step at 90 s")
     args = parser.parse_args(argv)
@@ -193,6 +200,10 @@ def main(argv=None) -> int:
         if not sep:
             _cli.fail(f"--param expects NAME:=VALUE, got {item!r}")
         extra[name] = yaml.safe_load(text)
+    if args.previous:
+        extra = {**PREVIOUS, **extra}
+    if args.output is None:
+        args.output = str(ROOT / "docs" / "figures" / ("drift_mechanism.png" if args.previous else "drift_remedy.png"))
     if args.table:
         print(excursion_table(args.config, extra, args.seed))
         return 0
@@ -201,7 +212,8 @@ def main(argv=None) -> int:
         config, tr = run(args.config, {**extra, **overrides}, args.theta, args.seed)
         results.append((label, config, tr, colour, style))
         print(summary(label, config, tr, args.theta))
-    name = Path(args.config).name + "".join(f", {k} = {v}" for k, v in extra.items())
+    name = Path(args.config).name + (" as before the derived normalisation" if args.previous else "") + "".join(
+        f", {k} = {v}" for k, v in extra.items() if not (args.previous and k in PREVIOUS))
     plot(results, args.theta, Path(args.output),
          f"Multi-AMC, {name}, θ* = {args.theta:g}, Monte Carlo seed {args.seed} run 0")
     print(f"figure written to {args.output}")

@@ -483,6 +483,16 @@ def write_report(path, results, winner, eligible, args, command, wall):
         "Departures per variant: " + "; ".join(f"{r.variant.name}: {', '.join(r.departures)}" for r in results) + ".",
         "",
     ]
+    broken = [r for r in results if r.diverged()]
+    if broken:
+        out += ["Diverged runs by (case, scheme, θ*), both seeds together:", ""]
+        for r in broken:
+            counts = {}
+            for (s, c, t, sc), row in r.rows.items():
+                if row.diverged:
+                    counts[c, sc, t] = counts.get((c, sc, t), 0) + row.diverged
+            out.append(f"- {r.variant.name}: " + ", ".join(f"{c} {sc} θ*={t:g}: {n}" for (c, sc, t), n in sorted(counts.items())))
+        out.append("")
     out += ["## Where the chosen configuration misses", ""]
     out += [f"- {m}" for m in misses(winner)] or ["- nowhere: every criterion holds"]
     if "default" in by_name and winner.variant.name != "default":

@@ -44,6 +44,13 @@ def run(config_path, overrides, theta, seed):
     return config, tr
 
 
+def _amc(config_path, overrides, theta, seed):
+    from multiamc_core.montecarlo import run_seed
+    from multiamc_core.simulation import simulate
+    config = _cli.load_config_or_exit(config_path, overrides)
+    return config, simulate(config, "amc", [theta], ["noisy"], [run_seed(seed, theta, 0)])
+
+
 def band(config, sigma_index):
     """θ interval where β_σ(θ) ≥ 0.95 (on a fine grid)."""
     from multiamc_core.mixer import Mixer
@@ -212,6 +219,11 @@ def main(argv=None) -> int:
         config, tr = run(args.config, {**extra, **overrides}, args.theta, args.seed)
         results.append((label, config, tr, colour, style))
         print(summary(label, config, tr, args.theta))
+    config, amc = _amc(args.config, {**extra, **RUNS[0][1]}, args.theta, args.seed)
+    multi = results[0][2]
+    before = int(round(STEPS_S[-1] / multi.sample_time)) - 1
+    print(f"AMC on the first run's data: θ̂({before * multi.sample_time:g} s) = {amc.theta_sigma[0, before]:.4f} "
+          f"(Multi-AMC θσ = {multi.theta_sigma[0, before]:.4f}), convergence {amc.metrics()['convergence_s'][0]:.1f} s")
     name = Path(args.config).name + (" as before the derived normalisation" if args.previous else "") + "".join(
         f", {k} = {v}" for k, v in extra.items() if not (args.previous and k in PREVIOUS))
     plot(results, args.theta, Path(args.output),

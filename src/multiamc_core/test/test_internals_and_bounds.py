@@ -41,6 +41,7 @@ CONFIG_DIR = pathlib.Path(__file__).resolve().parents[3] / "config"
 NORMALISED = {"cases.noisy.error_bound_delay": 1, "cases.noisy.normalisation": "delay_bound"}
 DEAD_ZONE = {"cases.noisy.error_bound_delay": 1, "cases.noisy.error_bound_noise": 0.3,
              "cases.noisy.dead_zone": "relative"}
+PLAIN = {"cases.noisy.normalisation": "fixed", "cases.noisy.dead_zone": "fixed"}  # the robust file without either option
 
 
 def _delay_error(config, u, delay):
@@ -99,8 +100,8 @@ def test_defaults_keep_the_printed_law(config):
 
 @pytest.mark.parametrize("overrides", [NORMALISED, DEAD_ZONE])
 def test_ideal_runs_are_bit_identical_when_only_the_noisy_case_is_robust(overrides):
-    base = load_config(CONFIG_DIR / "two_cart_robust.yaml")
-    robust = load_config(CONFIG_DIR / "two_cart_robust.yaml", overrides)
+    base = load_config(CONFIG_DIR / "two_cart_robust.yaml", PLAIN)
+    robust = load_config(CONFIG_DIR / "two_cart_robust.yaml", {**PLAIN, **overrides})
     for scheme in ("multi-amc", "amc", "appc"):
         a = simulate(base, scheme, [0.05, 0.3, 0.3], ["ideal", "ideal", "noisy"], [1, 2, 2], steps=400)
         b = simulate(robust, scheme, [0.05, 0.3, 0.3], ["ideal", "ideal", "noisy"], [1, 2, 2], steps=400)
@@ -110,7 +111,7 @@ def test_ideal_runs_are_bit_identical_when_only_the_noisy_case_is_robust(overrid
 
 
 def test_derived_normalisation_bounds_the_delay_error_in_closed_loop():
-    cfg = load_config(CONFIG_DIR / "two_cart_robust.yaml", {**NORMALISED, "cases.noisy.noise_variance": 0.0})
+    cfg = load_config(CONFIG_DIR / "two_cart_robust.yaml", {**PLAIN, **NORMALISED, "cases.noisy.noise_variance": 0.0})
     thetas = [0.05, 0.1, 0.2, 3.5]
     tr = simulate(cfg, "multi-amc", thetas, ["noisy"] * 4, [5, 6, 7, 8], record_internals=True)
     i = tr.internals
@@ -128,7 +129,7 @@ def test_relative_dead_zone_never_moves_an_estimate_away_from_a_theta_it_holds()
     """With θ* ∈ Ω_i and the derived threshold 2/(2 - Γ)·η̄_i, |θ* - θ_i| cannot grow (it does without)."""
     thetas = [0.05, 0.1, 0.2, 0.3]
     grew = {}
-    for name, overrides in (("without", {}), ("with", DEAD_ZONE)):
+    for name, overrides in (("without", PLAIN), ("with", {**PLAIN, **DEAD_ZONE})):
         cfg = load_config(CONFIG_DIR / "two_cart_robust.yaml", overrides)
         tr = simulate(cfg, "multi-amc", thetas, ["noisy"] * 4, [9, 10, 11, 12], record_internals=True)
         est = tr.internals["estimates"]
@@ -143,7 +144,7 @@ def test_relative_dead_zone_never_moves_an_estimate_away_from_a_theta_it_holds()
 
 
 def test_relative_dead_zone_threshold_by_hand():
-    cfg = load_config(CONFIG_DIR / "two_cart_robust.yaml", DEAD_ZONE)
+    cfg = load_config(CONFIG_DIR / "two_cart_robust.yaml", {**PLAIN, **DEAD_ZONE})
     sup = build_supervisor(cfg, "multi-amc", ["noisy", "ideal"])
     bounds = sup.estimators.error_bounds
     est = cfg.estimator
@@ -158,7 +159,7 @@ def test_relative_dead_zone_threshold_by_hand():
 
 
 def _robust_text(edit) -> str:
-    doc = yaml.safe_load((CONFIG_DIR / "two_cart_robust.yaml").read_text())
+    doc = yaml.safe_load((CONFIG_DIR / "two_cart.yaml").read_text())
     edit(doc["/**"]["ros__parameters"]["cases"]["noisy"], doc["supervisor"]["ros__parameters"])
     return yaml.safe_dump(doc, allow_unicode=True)
 

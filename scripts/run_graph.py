@@ -18,6 +18,8 @@ from pathlib import Path
 import _cli
 from simulate import format_metrics, scenario_overrides, scenario_parser
 
+INSTALL = _cli.ROOT / "ros2_ws" / "install"
+
 
 def summary_of(config, result, metrics: dict, mode: str, namespace: str) -> dict:
     """What summary.json holds."""
@@ -39,9 +41,12 @@ def _interrupt(signum, frame):
 
 def run_one(config, overrides, args, out: Path) -> dict:
     """Run the graph once into ``out``; print and return its summary (metrics from the bag)."""
-    from orchestrator import Graph, GraphError
     from multiamc_bag import read_bag, run_metrics
-    graph = Graph(config, overrides, args.mode, args.namespace, out, args.domain_id)
+    from multiamc_bringup.graph import Graph, GraphError
+    try:
+        graph = Graph(config, overrides, args.mode, args.namespace, out, INSTALL, args.domain_id)
+    except GraphError as exc:
+        _cli.fail(str(exc), code=1)
     print(f"graph: {config.scheme}, θ* = {config.theta:g}, {config.case}, seed {config.seed}, "
           f"{config.steps} steps, {args.mode}, namespace {graph.namespace}", file=sys.stderr)
     try:
@@ -58,6 +63,8 @@ def run_one(config, overrides, args, out: Path) -> dict:
     summary["rejected"] = {name: rep.get("rejected", {}) for name, rep in result.node_reports.items()}
     summary["failures"] = result.failures
     summary["restarts"] = result.restarts
+    summary["foreign"] = result.foreign()
+    summary["foreign_publishers"] = result.strangers
     if not args.no_figures:
         from multiamc_bag.figures import plot_runs
         summary["figures"] = [str(p) for p in plot_runs([run], out / "figures")]

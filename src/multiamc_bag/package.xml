@@ -7,6 +7,7 @@
   <maintainer email="dev@multiamc.invalid">multiamc developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>multiamc_core</exec_depend>
+  <exec_depend>multiamc_graph</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

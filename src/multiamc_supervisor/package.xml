@@ -10,7 +10,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>multiamc_core</exec_depend>
-  <exec_depend>multiamc_transport</exec_depend>
+  <exec_depend>multiamc_graph</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -19,18 +19,13 @@ from typing import Callable
 
 import numpy as np
 
+from multiamc_graph.topics import CLOCK, FLOAT64, FLOAT64_ARRAY, TOPICS
+
 from .storage import (SCENARIO_FILE, SCENARIO_KEY, TYPESTORE, close_writer, flush_chunk, offered_qos,
                       open_writer, scenario_json, write_atomically)
 
-FLOAT64 = "std_msgs/msg/Float64"
-FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
-CLOCK = "rosgraph_msgs/msg/Clock"
-#: Relative topic name (or absolute, for /clock) -> message type.
-TOPIC_TYPES = {
-    "y": FLOAT64, "u": FLOAT64, "y_ref": FLOAT64, "theta_sigma": FLOAT64,
-    "beta": FLOAT64_ARRAY, "diagnostics": FLOAT64_ARRAY, "y_history": FLOAT64_ARRAY,
-    "/clock": CLOCK,
-}
+#: Relative topic name (or absolute, for /clock) -> message type: the graph's topic table.
+TOPIC_TYPES = {name: topic.type for name, topic in TOPICS.items()}
 HISTORY_TOPIC = "y_history"
 
 _Float64 = TYPESTORE.types[FLOAT64]
@@ -142,12 +137,22 @@ class BagRecorder:
         if self._writer is None:
             raise RuntimeError(f"{self.path}: recorder is closed")
         entry = self._topics.get(topic) or self._add_topic(topic)
+        self._write(topic, entry[0], step, entry[1](value))
+
+    def write_serialized(self, topic: str, step: int, data: bytes) -> None:
+        """Record one message received serialized (CDR), as it came; see :meth:`write`."""
+        if self._writer is None:
+            raise RuntimeError(f"{self.path}: recorder is closed")
+        entry = self._topics.get(topic) or self._add_topic(topic)
+        self._write(topic, entry[0], step, data)
+
+    def _write(self, topic: str, connection, step: int, data) -> None:
         if step < 0:
             raise ValueError(f"{self.path}: {topic}: step must be >= 0, got {step}")
         stamp = 0 if topic == HISTORY_TOPIC else int(step) * self._ts_ns
         self._busy = True
         try:
-            self._writer.write(entry[0], stamp, entry[1](value))
+            self._writer.write(connection, stamp, data)
             if time.monotonic() >= self._next_flush:
                 flush_chunk(self._writer)
                 self._next_flush = time.monotonic() + self._flush_interval

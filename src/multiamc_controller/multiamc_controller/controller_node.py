@@ -1,68 +1,87 @@
 """The controller node: the mixing multicontroller (Multi-AMC, AMC) or APPC.
 
 Subscribes to ``y`` and to the supervisor's command — ``beta`` for the mixing
-schemes, ``theta_sigma`` for APPC — and its ``diagnostics``, which place each
-command at its step k (see :class:`~multiamc_transport.runtime.CommandSteps`);
-pairs y(k) (the k-th message of ``y``) with the command of step k and
-publishes ``u`` = u(k) and ``y_ref`` = y_m(k). A non-finite y or a non-finite or wrong-length command is
-rejected and the last good one used. In real-time mode a command that has not
-come ``command_wait``·Ts after y(k) is replaced by the last one (and dropped
-when it comes late), so the loop stays closed without the supervisor.
+schemes, ``theta_sigma`` for APPC — and its ``diagnostics``, which place
+each command at its step k (:class:`~multiamc_graph.steps.CommandSteps`);
+pairs y(k) with the command of step k and publishes ``u`` = u(k), then
+``y_ref`` = y_m(k). A non-finite y or a non-finite or wrong-length command
+is rejected and the last good one used. In real-time mode a command that has
+not come ``command_wait``·Ts after y(k) is replaced by the last one (and
+dropped when it comes late), so the loop stays closed without the
+supervisor; the first command is always waited for.
 """
 from __future__ import annotations
 
 import math
 import time
-from collections import deque
 
 import numpy as np
+from std_msgs.msg import Float64
 
-from multiamc_core.config import load_config
 from multiamc_core.reference import square_wave
-from multiamc_core.schemes import build_controller, initial_command
-from multiamc_transport import FLOAT64, FLOAT64_ARRAY, create_node
-from multiamc_transport.runtime import (CommandSteps, InputGuard, graph_subscribers, run_node, wait_for_subscribers,
-                                        write_report)
+from multiamc_core.schemes import build_controller
+from multiamc_graph.node import GraphNode, RunFailure, main as graph_main
+from multiamc_graph.steps import CommandSteps, SequenceSteps
 
 
-class ControllerNode:
+class ControllerNode(GraphNode):
     """Adapter between a one-run controller of :mod:`multiamc_core.multicontroller` and the topics."""
 
-    def __init__(self, config, node, runtime: dict):
-        self.config = config
-        self.node = node
-        self.runtime = runtime
-        self.controller = build_controller(config, config.scheme, 1)
+    ROLE = "controller"
+
+    def __init__(self):
+        super().__init__()
+        cfg = self.config
+        self.controller = build_controller(cfg, cfg.scheme, 1)
         self.controller.reset()
-        depth = runtime["depth"]
-        self.pub_u = node.create_publisher(FLOAT64, "u", depth)
-        self.pub_ref = node.create_publisher(FLOAT64, "y_ref", depth)
-        self.outputs: deque = deque()  # (y, arrival time)
-        self.commands: deque = deque()  # (step, command), in step order
+        self.pubs = {"u": self.publisher("u"), "y_ref": self.publisher("y_ref")}
+        self.command_topic = self.controller.command
+        self.command_length = None if self.command_topic == "theta_sigma" else cfg.bank.size
+        self.y_steps = SequenceSteps("y")
         self.placement = CommandSteps()
+        self.outputs: dict[int, tuple[float, float]] = {}  # step -> (y(k), arrival time)
+        self.commands: dict[int, object] = {}  # step -> command
         self.step = 0
-        self.guard = InputGuard("controller")
         self.last_y = None
-        self.last_command = initial_command(config, config.scheme)
-        self.command_length = None if self.controller.command == "theta_sigma" else config.bank.size
+        self.last_command = None  # the last good command (held when one is late or rejected)
         self.held_commands = 0
-        self.command_timeout = runtime["command_wait"] * config.sample_time  # s
-        self.reference = square_wave(config.steps, config.sample_time, config.reference_low,
-                                     config.reference_high, config.reference_period)
-        node.create_subscription(FLOAT64, "y", lambda y: self.outputs.append((y, time.monotonic())), depth)
-        kind = FLOAT64_ARRAY if self.controller.command == "beta" else FLOAT64
-        node.create_subscription(kind, self.controller.command,
-                                 lambda c: self.commands.extend(self.placement.on_command(c)), depth)
-        node.create_subscription(FLOAT64_ARRAY, "diagnostics", self._on_diagnostics, depth)
+        self.command_timeout = self.runtime["command_wait"] * cfg.sample_time  # s
+        self.reference = square_wave(cfg.steps, cfg.sample_time, cfg.reference_low, cfg.reference_high,
+                                     cfg.reference_period)
+        self.ready = False
+        self.subscription("y", self._on_y)
+        self.subscription(self.command_topic, self._on_command)
+        self.subscription("diagnostics", self._on_diagnostics)
+        if not self.lockstep:  # hold β when it is late
+            self.wall_timer(self.command_timeout / 4, self._run_ready_steps)
+        self.when_matched(self.expected_subscribers(self.pubs), self._on_matched)
 
-    def _on_diagnostics(self, diagnostics) -> None:
-        if diagnostics and math.isfinite(diagnostics[0]):
-            self.commands.extend(self.placement.on_diagnostics(int(diagnostics[0])))
+    def _on_matched(self) -> None:
+        self.ready = True
+        self._run_ready_steps()
 
-    def expected_subscribers(self) -> list:
-        rec, scheme = self.runtime["with_recorder"], self.config.scheme
-        return [(self.pub_u, graph_subscribers("u", scheme, rec)),
-                (self.pub_ref, graph_subscribers("y_ref", scheme, rec))]
+    def _on_y(self, msg, info) -> None:
+        k = self.y_steps.step(info)
+        if k is None:
+            self.note_foreign("y", self.y_steps.foreign)
+            return
+        self.outputs[k] = (msg.data, time.monotonic())
+        self._run_ready_steps()
+
+    def _on_command(self, msg, info) -> None:
+        value = tuple(msg.data) if self.command_length is not None else msg.data
+        self._place(self.placement.on_command(info, value))
+
+    def _on_diagnostics(self, msg, info) -> None:
+        if msg.data and math.isfinite(msg.data[0]):
+            self._place(self.placement.on_diagnostics(info, int(msg.data[0])))
+
+    def _place(self, placed) -> None:
+        for k, command in placed:
+            if k >= self.step:  # a command for a step already served (held) is dropped
+                self.commands[k] = command
+        if placed:
+            self._run_ready_steps()
 
     def y_ref(self, k: int) -> float:
         """y_m(k), also past the scenario's duration."""
@@ -74,59 +93,48 @@ class ControllerNode:
 
     def _command_for_step(self, arrived: float):
         """The command of this step, the last good one if it is rejected or (real-time) late; None: wait."""
-        while self.commands and self.commands[0][0] < self.step:
-            self.commands.popleft()  # came after its step was already served
-        if self.commands and self.commands[0][0] == self.step:
-            _, command = self.commands.popleft()
-            if self.guard.accept(self.controller.command, self.step, command, self.command_length):
+        if self.step in self.commands:
+            command = self.commands.pop(self.step)
+            if self.guard.accept(self.command_topic, self.step, command, self.command_length):
                 self.last_command = command
+            elif self.last_command is None:
+                raise RunFailure(f"the supervisor's first {self.command_topic} (step {self.step}) is unusable "
+                                 f"and there is no earlier one to hold")
             return self.last_command
-        if self.runtime["mode"] == "realtime" and time.monotonic() - arrived > self.command_timeout:
+        if not self.lockstep and self.last_command is not None and time.monotonic() - arrived > self.command_timeout:
             self.held_commands += 1
             return self.last_command
         return None
 
-    def process_ready_steps(self) -> None:
+    def _run_ready_steps(self) -> None:
         """Compute u(k) for every step whose y(k) and command(k) are there."""
-        while self.outputs:
-            y, arrived = self.outputs[0]
+        while self.ready and self.step in self.outputs and not self.done:
+            k = self.step
+            y, arrived = self.outputs[k]
             command = self._command_for_step(arrived)
             if command is None:
                 return
-            self.outputs.popleft()
-            if self.guard.accept("y", self.step, y):
+            del self.outputs[k]
+            if self.guard.accept("y", k, y):
                 self.last_y = y
-            ref = self.y_ref(self.step)
+            ref = self.y_ref(k)
             y_used = ref if self.last_y is None else self.last_y
             u = self.controller.step(np.array([y_used - ref]), np.asarray(command, dtype=float)[None])
-            fault = self.step == self.runtime["inject_fault_at"]  # test facility: a NaN u
-            self.pub_u.publish(float("nan") if fault else float(u[0]))
-            self.pub_ref.publish(ref)
-            self.step += 1
+            fault = k == self.runtime["inject_fault_at"]  # test facility: a NaN u
+            self.pubs["u"].publish(Float64(data=float("nan") if fault else float(u[0])))
+            self.pubs["y_ref"].publish(Float64(data=ref))
+            self.step = k + 1
+            if self.step == self.config.steps:
+                self.finish()
 
-    def run(self, shutdown) -> None:
-        wait_for_subscribers(self.node, self.expected_subscribers(), self.runtime["match_timeout"], shutdown)
-        timeout = self.command_timeout / 2 if self.runtime["mode"] == "realtime" else 0.1
-        while not shutdown.requested:
-            self.process_ready_steps()
-            self.node.spin_once(timeout)
-
-
-def _main(args, shutdown) -> int:
-    config = load_config(args.params_file, args.overrides)
-    with create_node(args.name or "controller", args.namespace) as node:
-        ctrl = ControllerNode(config, node, args.runtime)
-        try:
-            ctrl.run(shutdown)
-        finally:
-            write_report(args.runtime["report_path"], {"steps": ctrl.step, "rejected": dict(ctrl.guard.rejected),
-                                                       "held_commands": ctrl.held_commands})
-    return 0
+    def report(self) -> dict:
+        return {"steps": self.step, "rejected": dict(self.guard.rejected), "held_commands": self.held_commands,
+                "foreign": {"y": self.y_steps.foreign}}
 
 
-def main(argv=None) -> int:
+def main(args=None) -> int:
     """Console entry point ``controller_node``."""
-    return run_node("controller", _main, argv)
+    return graph_main(ControllerNode, args)
 
 
 if __name__ == "__main__":

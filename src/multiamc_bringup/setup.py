@@ -1,6 +1,6 @@
 from setuptools import find_packages, setup
 
-package_name = "multiamc_transport"
+package_name = "multiamc_bringup"
 
 setup(
     name=package_name,
@@ -11,11 +11,9 @@ setup(
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=["setuptools"],
-    extras_require={"test": ["pytest"]},
     zip_safe=True,
-    maintainer="multiamc",
-    maintainer_email="multiamc@example.com",
-    description="multiamc transport layer: rclpy or Cyclone DDS with ROS 2 wire conventions",
+    maintainer="multiamc developers",
+    maintainer_email="dev@multiamc.invalid",
+    description="Starts the multiamc node graph, records it to a bag and reports the run.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
 )

@@ -1,0 +1,327 @@
+"""Start the node graph as separate processes, run one experiment, stop it cleanly.
+
+Plays ``ros2 run``'s part: each node's executable is found through the
+ament index of the sourced workspace, started with ``--ros-args
+--params-file``, in the graph's namespace, with this process as its parent
+(a node exits when its parent dies). This process records every topic
+(:class:`~multiamc_bringup.recorder.Recorder`) into a rosbag2 bag.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from multiamc_core.config import NODE_FIELDS
+from multiamc_graph.node import PARENT_ENV
+from multiamc_graph.topics import NODES, graph_topics
+
+#: Package and executable of each node; started in this order (the plant starts the loop, so it goes last).
+EXECUTABLES = {"supervisor": ("multiamc_supervisor", "supervisor_node"),
+               "controller": ("multiamc_controller", "controller_node"),
+               "plant": ("multiamc_plant", "plant_node")}
+STOP_GRACE_S = 5.0  # for each rung of SIGINT → SIGTERM → SIGKILL
+EXIT_WAIT_S = 3.0  # for the supervisor and controller to end by themselves after the last step
+MAX_RESTARTS = 3  # restarts of a dead supervisor in one real-time run
+
+
+class GraphError(RuntimeError):
+    """The graph could not be started or a node failed."""
+
+
+def workspace_environment(install: Path) -> dict[str, str]:
+    """The environment after ``source install/setup.bash`` (what ``ros2 run`` needs)."""
+    setup = Path(install) / "setup.bash"
+    if not setup.exists():
+        raise GraphError(f"{setup} not found: build the workspace first (./scripts/build)")
+    dump = subprocess.run(["bash", "-c", f'source "{setup}" && env -0'], capture_output=True, check=True).stdout
+    return dict(item.split("=", 1) for item in dump.decode().split("\0") if "=" in item)
+
+
+def find_executable(package: str, executable: str, env: dict[str, str]) -> Path:
+    """``ros2 run``'s lookup: ``lib/<package>/<executable>`` under the package's ament prefix."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    saved = os.environ.get("AMENT_PREFIX_PATH")
+    os.environ["AMENT_PREFIX_PATH"] = env.get("AMENT_PREFIX_PATH", "")
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise GraphError(f"package {package} not found (build the workspace: ./scripts/build)") from None
+    finally:
+        if saved is None:
+            os.environ.pop("AMENT_PREFIX_PATH", None)
+        else:
+            os.environ["AMENT_PREFIX_PATH"] = saved
+    exe = prefix / "lib" / package / executable
+    if not exe.exists():
+        raise GraphError(f"package {package} has no executable {executable} in {exe.parent}")
+    return exe
+
+
+def owner_of(field_name: str) -> str | None:
+    """The node whose own section holds a scenario field; None for a shared one."""
+    top = field_name.split(".")[0]
+    return next((node for node, fields in NODE_FIELDS.items() if top in fields), None)
+
+
+@dataclass
+class GraphResult:
+    """Outcome of one orchestrated run."""
+
+    recording: object  # multiamc_bringup.recorder.Recording
+    plant_report: dict
+    startup_s: float | None
+    wall_s: float
+    exit_codes: dict[str, int]
+    node_reports: dict[str, dict] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)  # nodes that died during a real-time run
+    restarts: list[str] = field(default_factory=list)  # supervisor deaths followed by a restart
+    strangers: dict[str, list[str]] = field(default_factory=dict)  # topic -> publishers seen outside the graph
+
+    def foreign(self) -> dict[str, dict[str, int]]:
+        """Samples set aside as not from the graph, per receiver and topic (only those with some)."""
+        counts = {name: {t: n for t, n in rep.get("foreign", {}).items() if n} for name, rep in self.node_reports.items()}
+        counts["recorder"] = dict(self.recording.foreign)
+        return {name: c for name, c in counts.items() if c}
+
+
+class Graph:
+    """One experiment on the node graph.
+
+    Parameters
+    ----------
+    config : multiamc_core.config.Config
+        The validated scenario (its file is what the nodes read).
+    overrides : dict
+        Scenario fields given on the command line; each goes, as ``-p``, to the nodes that read it.
+    mode : {'lockstep', 'realtime'}
+    namespace : str
+    out : Path
+        Folder for logs, node reports and the bag.
+    install : Path
+        The colcon install space whose nodes run.
+    domain_id : int, optional
+        ROS_DOMAIN_ID of the nodes and the recorder (default: the environment's, else 0).
+    record : bool
+        Write every sample to the rosbag2 bag ``out/bag`` (MCAP).
+    node_parameters : dict, optional
+        Process parameters (multiamc_graph.parameters.PROCESS_PARAMETERS) by node name, '*' for all.
+    nodes : tuple of str
+        The nodes to start (default all; fewer, e.g. to run one from elsewhere).
+    """
+
+    def __init__(self, config, overrides: dict, mode: str, namespace: str, out: Path, install: Path,
+                 domain_id: int | None = None, record: bool = True, node_parameters: dict | None = None,
+                 nodes: tuple[str, ...] = tuple(EXECUTABLES)):
+        self.config, self.overrides, self.mode = config, overrides, mode
+        self.namespace, self.out = "/" + namespace.strip("/"), Path(out)
+        self.env = dict(workspace_environment(install), PYTHONUNBUFFERED="1", **{PARENT_ENV: str(os.getpid())})
+        self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        if domain_id is not None:
+            self.env["ROS_DOMAIN_ID"] = str(domain_id)
+        self.domain_id = int(self.env.get("ROS_DOMAIN_ID", "0"))
+        self.record = record
+        self.node_parameters = node_parameters or {}
+        self.nodes = nodes
+        self.failures: list[str] = []
+        self.restarts: list[str] = []
+        self.dead: set[str] = set()
+        self.bag = None
+        self.recorder = None
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+
+    # -- processes ----------------------------------------------------------------------------------
+    def _command(self, name: str) -> list[str]:
+        package, executable = EXECUTABLES[name]
+        args = [str(find_executable(package, executable, self.env)), "--ros-args", "--params-file",
+                self.config.source, "-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}",
+                "-p", "with_recorder:=true", "-p", f"report_path:={self.report_path(name)}"]
+        for field_name, value in self.overrides.items():
+            if owner_of(field_name) in (None, name):
+                args += ["-p", f"{field_name}:={value}"]
+        for param, value in {**self.node_parameters.get("*", {}), **self.node_parameters.get(name, {})}.items():
+            args += ["-p", f"{param}:={value}"]
+        return args
+
+    def report_path(self, name: str) -> Path:
+        return self.out / f"{name}_report.json"
+
+    def _start(self, name: str, *extra: str) -> None:
+        """Start one node process, its output in logs/<name>[.<n>].log."""
+        count = sum(1 for r in self.restarts if r.startswith(f"node {name} "))
+        self.logs[name] = self.out / "logs" / (f"{name}.log" if not count else f"{name}.{count}.log")
+        with open(self.logs[name], "w") as log:
+            self.procs[name] = subprocess.Popen(self._command(name) + list(extra), stdout=log,
+                                                stderr=subprocess.STDOUT, env=self.env)
+
+    def log_tail(self, name: str, lines: int = 5) -> str:
+        """The last lines a node printed."""
+        path = self.logs.get(name)
+        text = path.read_text(errors="replace").strip().splitlines() if path and path.exists() else []
+        return " | ".join(text[-lines:]) or "(no output)"
+
+    # -- the run ------------------------------------------------------------------------------------
+    @property
+    def bag_path(self) -> Path:
+        return self.out / "bag"
+
+    def scenario(self) -> dict:
+        """What the bag stores about the run."""
+        c = self.config
+        return {"scheme": c.scheme, "theta": c.theta, "case": c.case, "seed": c.seed, "steps": c.steps,
+                "mode": self.mode, "config": c.source, "overrides": {k: str(v) for k, v in self.overrides.items()}}
+
+    def run(self, timeout_s: float | None = None) -> GraphResult:
+        """Start the nodes, run to the end of the scenario, stop them; raise GraphError on failure."""
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from .recorder import Recorder
+        (self.out / "logs").mkdir(parents=True, exist_ok=True)
+        started = time.perf_counter()
+        steps = self.config.steps
+        limit = timeout_s or (60.0 + (steps * self.config.sample_time * 1.5 if self.mode == "realtime" else steps * 0.05))
+        if self.record:
+            self.bag = self._open_bag()
+        context = Context()
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        rclpy.init(context=context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        executor = None
+        try:
+            self.recorder = Recorder(self.namespace, self.config.scheme, self.mode, self.config.sample_time,
+                                     self.bag, context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(self.recorder)
+            for name in self.nodes:
+                self._start(name)
+            self._wait_for_plant(executor, started + limit)
+            self._drain(executor, steps)
+            self._wait_for_exit(executor)
+        finally:
+            codes = self.stop()
+            reports = self._reports()
+            if self.bag is not None:
+                self.bag.update_scenario(deadline_misses=reports["plant"].get("deadline_misses"),
+                                         restarts=self.restarts, failures=self.failures,
+                                         rejected={n: r.get("rejected", {}) for n, r in reports.items()})
+                self.bag.close()
+            if executor is not None:
+                executor.shutdown()
+            if self.recorder is not None:
+                self.recorder.destroy_node()
+            rclpy.try_shutdown(context=context)
+        recording = self.recorder.recording
+        wall = time.perf_counter() - started
+        startup = (recording.first_y_at - started) if recording.first_y_at else None
+        return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures),
+                           list(self.restarts), dict(self.recorder.strangers))
+
+    def _open_bag(self):
+        from multiamc_bag import BagRecorder
+        try:
+            return BagRecorder(self.bag_path, self.namespace, self.config.sample_time, self.scenario(), qos_depth=1000)
+        except FileExistsError:
+            raise GraphError(f"{self.bag_path} already exists: choose another --out") from None
+
+    def _reports(self) -> dict[str, dict]:
+        """The run report each node wrote at exit (empty for a node that wrote none)."""
+        reports = {}
+        for name in NODES:
+            path = self.report_path(name)
+            try:
+                reports[name] = json.loads(path.read_text()) if path.exists() else {}
+            except (OSError, ValueError):
+                reports[name] = {}
+        return reports
+
+    def _spin(self, executor, seconds: float) -> None:
+        """Deliver samples to the recorder for about ``seconds``."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=left)
+
+    def _wait_for_plant(self, executor, deadline: float) -> None:
+        """Record until the plant has run every step.
+
+        A node that dies stops a lock-step run at once. In real-time mode the
+        loop goes on without it (the plant holds u, the controller holds β): a
+        dead supervisor is restarted from its initial estimates (at most
+        MAX_RESTARTS times; reported in ``restarts``), any other death is
+        reported in ``failures`` and the run counts as failed.
+        """
+        plant = self.procs["plant"]
+        recording = self.recorder.recording
+        while plant.poll() is None:
+            self._spin(executor, 0.05)
+            for name, proc in list(self.procs.items()):
+                if name == "plant" or proc.poll() is None or name in self.dead or self._completed(name):
+                    continue
+                self.dead.add(name)
+                steps = recording.count("y")
+                when = f"during the run at step {steps}" if steps else "during start-up"
+                message = f"node {name} exited with code {proc.returncode} {when}: {self.log_tail(name)}"
+                if self.mode == "lockstep":
+                    raise GraphError(message)
+                if name == "supervisor" and len(self.restarts) < MAX_RESTARTS:
+                    print(f"orchestrator: {message}; restarting it", file=sys.stderr, flush=True)
+                    self.restarts.append(message)
+                    self._start(name, "-p", "resume:=true")
+                    self.dead.discard(name)
+                    continue
+                print(f"orchestrator: {message}; the loop goes on without it", file=sys.stderr, flush=True)
+                self.failures.append(message)
+            if time.perf_counter() > deadline:
+                raise GraphError("the run did not finish in time")
+        if plant.returncode != 0:
+            when = "during the run" if recording.count("y") else "during start-up"
+            raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
+
+    def _completed(self, name: str) -> bool:
+        """A node that ended by itself after the last step (exit 0, its report says so)."""
+        path = self.report_path(name)
+        try:
+            report = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return False
+        return self.procs[name].returncode == 0 and report.get("steps") == self.config.steps
+
+    def _drain(self, executor, steps: int) -> None:
+        """Receive what is still in flight until every loop topic has all its steps."""
+        recording = self.recorder.recording
+        topics = [t.name for t in graph_topics(self.config.scheme, self.mode) if t.name not in ("y_history", "/clock")]
+        deadline = time.monotonic() + (0.5 if self.failures or self.restarts else STOP_GRACE_S)
+        while any(recording.count(t) < steps for t in topics) and time.monotonic() < deadline:
+            self._spin(executor, 0.02)
+        short = {t: recording.count(t) for t in topics if recording.count(t) < steps}
+        if short and not (self.failures or self.restarts):
+            raise GraphError(f"recording incomplete after the run: {short} of {steps} steps")
+
+    def _wait_for_exit(self, executor) -> None:
+        """The supervisor and controller end by themselves after the last step; give them a moment."""
+        end = time.monotonic() + EXIT_WAIT_S
+        while any(p.poll() is None for p in self.procs.values()) and time.monotonic() < end:
+            self._spin(executor, 0.02)
+
+    def stop(self) -> dict[str, int]:
+        """SIGINT every node still running, then SIGTERM, then SIGKILL; return the exit codes."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [p for p in self.procs.values() if p.poll() is None]
+            if not alive:
+                break
+            for p in alive:
+                p.send_signal(sig)
+            end = time.monotonic() + STOP_GRACE_S
+            for p in alive:
+                try:
+                    p.wait(max(0.0, end - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        return {name: p.returncode for name, p in self.procs.items()}

@@ -1,0 +1,125 @@
+"""The recorder: an rclpy node subscribed (serialized) to every topic of the graph, writing the bag.
+
+Like ``ros2 bag record``, it takes each sample as CDR bytes and writes it as
+it came; unlike it, it places every sample at its step first (see
+:mod:`multiamc_graph.steps`): the plant's and controller's topics by
+sequence number, diagnostics by the k they carry, the supervisor's commands
+by the diagnostics of their process, /clock by its time, y_history at 0.
+Samples from strangers on a topic are counted, not recorded.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from functools import partial
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from multiamc_graph.steps import CommandSteps, SequenceSteps
+from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, loop_qos, message_class
+
+COMMANDS = ("beta", "theta_sigma")
+
+
+class Recording:
+    """Every sample received, per topic, with its step; serialized, decoded on demand (``values``)."""
+
+    def __init__(self, topics: list):
+        self.types = {t.name: t.type for t in topics}
+        self.data: dict[str, list[bytes]] = {name: [] for name in self.types}
+        self.steps: dict[str, list[int]] = {name: [] for name in self.types}
+        self.foreign: Counter = Counter()
+        self.first_y_at: float | None = None
+
+    def count(self, topic: str) -> int:
+        return len(self.data.get(topic, ()))
+
+    def add(self, topic: str, step: int, data: bytes) -> None:
+        self.data[topic].append(data)
+        self.steps[topic].append(step)
+
+    @property
+    def values(self) -> dict[str, list]:
+        """Decoded samples per topic: floats (Float64), tuples (Float64MultiArray), ns (/clock)."""
+        return {name: [_plain(self.types[name], d) for d in data] for name, data in self.data.items()}
+
+
+def _plain(type_name: str, data: bytes):
+    msg = deserialize_message(data, message_class(type_name))
+    if type_name == FLOAT64:
+        return msg.data
+    if type_name == FLOAT64_ARRAY:
+        return tuple(msg.data)
+    return msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+
+class Recorder(Node):
+    """Records one run of the graph.
+
+    Parameters
+    ----------
+    namespace : str
+        The graph's namespace.
+    scheme, mode : str
+        Which topics the run has.
+    sample_time : float
+        Ts (s), to place /clock.
+    bag : multiamc_bag.BagRecorder or None
+        Where samples go, besides the in-memory :class:`Recording`.
+    context : rclpy.context.Context
+    """
+
+    def __init__(self, namespace: str, scheme: str, mode: str, sample_time: float, bag, context):
+        super().__init__("recorder", namespace=namespace, context=context, start_parameter_services=False)
+        topics = graph_topics(scheme, mode)
+        self.recording = Recording(topics)
+        self.bag = bag
+        self.ts_ns = round(sample_time * 1e9)
+        self.by_sequence = {t: SequenceSteps(t) for t in ("y", "u", "y_ref")}
+        self.commands = {t.name: CommandSteps() for t in topics if t.name in COMMANDS}
+        self.strangers: dict[str, list[str]] = {}
+        for topic in topics:
+            self.create_subscription(message_class(topic.type), topic.name, partial(self._on_sample, topic.name),
+                                     loop_qos(), raw=True)
+
+    def _store(self, topic: str, k: int, data: bytes) -> None:
+        self.recording.add(topic, k, data)
+        if self.bag is not None:
+            self.bag.write_serialized(topic, k, data)
+
+    def _on_sample(self, topic: str, data: bytes, info) -> None:
+        if topic == "y" and self.recording.first_y_at is None:
+            self.recording.first_y_at = time.perf_counter()
+        if topic in self.by_sequence:
+            k = self.by_sequence[topic].step(info)
+            placed = [] if k is None else [(k, data)]
+            if k is None:
+                self._note_stranger(topic)
+        elif topic in self.commands:
+            placed = self.commands[topic].on_command(info, data)
+        elif topic == "diagnostics":
+            row = deserialize_message(data, Float64MultiArray).data
+            k = int(row[0]) if len(row) and math.isfinite(row[0]) else self.recording.count(topic)
+            placed = [(k, data)]
+            for command, placement in self.commands.items():
+                for step, command_data in placement.on_diagnostics(info, k):
+                    self._store(command, step, command_data)
+        elif topic == "/clock":
+            clock = deserialize_message(data, Clock).clock
+            placed = [(round((clock.sec * 1_000_000_000 + clock.nanosec) / self.ts_ns), data)]
+        else:  # y_history
+            placed = [(0, data)]
+        for k, d in placed:
+            self._store(topic, k, d)
+
+    def _note_stranger(self, topic: str) -> None:
+        """Count a sample from outside the graph; name the topic's publishers the first time."""
+        self.recording.foreign[topic] += 1
+        if topic not in self.strangers:
+            name = self.resolve_topic_name(topic)
+            self.strangers[topic] = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                                     for i in self.get_publishers_info_by_topic(name)]

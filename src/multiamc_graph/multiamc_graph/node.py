@@ -1,0 +1,213 @@
+"""What the three nodes share: the rclpy node base class and the stock ``main``.
+
+A node is one class around :class:`rclpy.node.Node`; ``main`` is rclpy's
+init / spin / shutdown with SIGINT and SIGTERM handled: the callback in
+progress completes, the node writes its report and exits 0, no traceback.
+Exit codes: 0 done or stopped, 1 run failure, 2 bad parameters, 3 a topic
+did not match in time.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from multiamc_core.config import ConfigError
+
+from .guard import InputGuard
+from .parameters import UsageError, process_parameters, scenario_configuration, use_sim_time
+from .topics import TOPICS, loop_qos, message_class, subscriber_count
+
+#: Set by an orchestrator for the nodes it starts: the node exits when that process dies.
+PARENT_ENV = "MULTIAMC_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+ACK_TIMEOUT_S = 1.0
+
+
+class RunFailure(RuntimeError):
+    """The run cannot go on (an input stopped arriving, a stranger on the graph)."""
+
+    exit_code = 1
+
+
+class MatchTimeout(RuntimeError):
+    """A publisher did not match its expected subscribers in time."""
+
+    exit_code = 3
+
+    def __init__(self, topic: str, matched: int, expected: int, timeout: float):
+        super().__init__(f"topic {topic}: {matched} of {expected} expected subscribers matched within {timeout:g} s")
+
+
+class GraphNode(Node):
+    """A node of the multiamc graph: its scenario, process parameters, guard and report.
+
+    Subclasses set ``ROLE`` ('plant', 'supervisor' or 'controller'): the
+    node's default name and the section of the scenario it reads.
+    """
+
+    ROLE = ""  # set by each node class
+
+    def __init__(self):
+        role = self.ROLE
+        super().__init__(role, automatically_declare_parameters_from_overrides=True)
+        self.role = role
+        self.runtime = process_parameters(self)
+        self.config = scenario_configuration(self, role)
+        self.lockstep = self.runtime["mode"] == "lockstep"
+        if role != "plant":  # the plant is the clock's source
+            use_sim_time(self, self.lockstep)
+        self.guard = InputGuard(self.get_logger().warning)
+        self.qos = loop_qos()
+        self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self.outcome: BaseException | None = None
+        self.done = False
+
+    # -- topics -------------------------------------------------------------------------------------
+    def publisher(self, topic: str):
+        """A publisher of one of the graph's topics (type from the topic table)."""
+        return self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
+
+    def subscription(self, topic: str, callback):
+        """A subscription to one of the graph's topics; ``callback(msg, info)`` (a RunFailure ends the run)."""
+        guarded = self._guarded(callback)
+        return self.create_subscription(message_class(TOPICS[topic].type), topic,
+                                        lambda msg, info: guarded(msg, info), self.qos)
+
+    def wall_timer(self, period_s: float, callback):
+        """A timer on the steady wall clock (also in lock-step, where the node's own clock is sim time)."""
+        return self.create_timer(period_s, self._guarded(callback), clock=self.wall_clock)
+
+    def expected_subscribers(self, publishers: dict) -> list:
+        """(publisher, count) for each of this node's publishers (topic name -> publisher)."""
+        scheme, mode, rec = self.config.scheme, self.runtime["mode"], self.runtime["with_recorder"]
+        return [(pub, subscriber_count(topic, scheme, mode, rec)) for topic, pub in publishers.items()]
+
+    def when_matched(self, expected: list, then) -> None:
+        """Call ``then()`` once every (publisher, count) has matched; fail with MatchTimeout after match_timeout."""
+        timeout = self.runtime["match_timeout"]
+        deadline = time.monotonic() + timeout
+        timer = None
+
+        def check():
+            missing = [(p, c) for p, c in expected if p.get_subscription_count() < c]
+            if not missing:
+                timer.cancel()
+                then()
+            elif time.monotonic() > deadline:
+                timer.cancel()
+                pub, count = missing[0]
+                self.fail(MatchTimeout(pub.topic_name, pub.get_subscription_count(), count, timeout))
+
+        timer = self.wall_timer(0.01, check)
+
+    def publishers_of(self, topic: str) -> list[str]:
+        """Fully qualified names of the nodes publishing on ``topic`` (the graph API)."""
+        name = self.resolve_topic_name(topic)
+        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(name)]
+
+    def note_foreign(self, topic: str, count: int) -> None:
+        """Log the first sample set aside on ``topic`` (see multiamc_graph.steps), naming its publishers."""
+        if count == 1:
+            self.get_logger().warning(
+                f"ignoring samples on {self.resolve_topic_name(topic)} that are not from the graph's publisher "
+                f"(publishers now: {', '.join(self.publishers_of(topic)) or 'none'})")
+
+    # -- ending -------------------------------------------------------------------------------------
+    def fail(self, error: BaseException) -> None:
+        """End the run with ``error`` (reported by ``main``)."""
+        if self.outcome is None:
+            self.outcome = error
+        self.done = True
+
+    def finish(self) -> None:
+        """End the run normally."""
+        self.done = True
+
+    def _guarded(self, callback):
+        """``callback`` with RunFailure and MatchTimeout turned into the end of the run."""
+        def run(*args):
+            if self.done:
+                return
+            try:
+                callback(*args)
+            except (RunFailure, MatchTimeout) as exc:
+                self.fail(exc)
+        return run
+
+    def report(self) -> dict:
+        """What the node writes to ``report_path`` at exit (overridden by each node)."""
+        return {"rejected": dict(self.guard.rejected)}
+
+
+class _StopRequest:
+    """SIGINT / SIGTERM: set a flag the spin loop reads between callbacks (the running one completes)."""
+
+    def __init__(self):
+        self.signal = None
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                signal.signal(signum, self._handle)
+
+    def _handle(self, signum, frame):
+        self.signal = signum
+
+
+def exit_with_parent() -> None:
+    """If an orchestrator started this process, die with it (Linux parent-death signal)."""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(parent):  # the orchestrator died before prctl
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def main(node_class, args=None) -> int:
+    """rclpy's stock main for one :class:`GraphNode` class; returns the exit code."""
+    stop = _StopRequest()
+    exit_with_parent()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # this host only, unless told otherwise
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = node_class()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not node.done and stop.signal is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, UsageError) as exc:
+        rclpy.logging.get_logger(node_class.ROLE).error(str(exc))
+        return _shutdown(node, code=2)
+    return _shutdown(node)
+
+
+def _shutdown(node: GraphNode | None, code: int = 0) -> int:
+    """Write the report, log how the run ended, destroy the node, shut rclpy down."""
+    if node is not None:
+        error = node.outcome
+        if error is not None:
+            node.get_logger().error(str(error))
+            code = getattr(error, "exit_code", 1)
+        else:
+            for publisher in node.publishers:  # the last samples reach their readers before the node goes
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        path = node.runtime["report_path"] if hasattr(node, "runtime") else ""
+        if path:
+            with open(path, "w") as f:
+                json.dump(node.report(), f)
+        node.destroy_node()
+    rclpy.try_shutdown()
+    return code

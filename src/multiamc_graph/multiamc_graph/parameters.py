@@ -1,0 +1,97 @@
+"""A node's ROS parameters: the scenario's fields (from the params file) and the process parameters.
+
+Every field of the shared section ``/**`` and of the node's own section
+``/**/<node>`` of the scenario file reaches the node as a ROS parameter
+(``--params-file``, ``-p name:=value``). They are declared read-only, with a
+description, and validated by the core's configuration rules, so an invalid
+value gives the same error, naming the field, as the in-process tools.
+"""
+from __future__ import annotations
+
+import array
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
+
+from multiamc_core.config import Config, ConfigError, parse_sections, split_parameters
+
+#: Process parameters (not scenario fields): default and description.
+PROCESS_PARAMETERS = {
+    "mode": ("lockstep", "lockstep: the plant steps once u(k) has arrived, the nodes run on sim time from "
+                         "/clock; realtime: the plant steps on a wall-clock timer every Ts"),
+    "with_recorder": (False, "a recorder subscribes to every topic: wait for it too before the first step"),
+    "report_path": ("", "file the node writes its run report to (JSON) when it exits; empty: none"),
+    "match_timeout": (15.0, "seconds to wait for every publisher's expected subscribers"),
+    "step_timeout": (10.0, "seconds the lock-step plant waits for u(k) before it gives up"),
+    "settle_time": (0.3, "seconds the plant waits after matching, so that every reader has matched too"),
+    "command_wait": (0.5, "real-time controller: fraction of Ts to wait for β(k) after y(k), then hold the last β"),
+    "inject_fault_at": (-1, "test facility: the step at which the node publishes a bad value (-1: never)"),
+    "resume": (False, "supervisor restarted mid-run: take its steps and filter history from the live signals"),
+}
+MODES = ("lockstep", "realtime")
+#: Declared by rclpy itself.
+_RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+class UsageError(ValueError):
+    """A process parameter with a wrong type or value."""
+
+
+def process_parameters(node) -> dict:
+    """Declare (or describe, if given) the process parameters and return their values."""
+    values = {}
+    for name, (default, description) in PROCESS_PARAMETERS.items():
+        if node.has_parameter(name):
+            value = _plain(node.get_parameter(name).value)
+            kind = type(default)
+            if kind is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise UsageError(f"parameter {name}: expected {kind.__name__}, got {value!r}")
+            _describe(node, name, description)
+        else:
+            node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+            value = default
+        values[name] = value
+    if values["mode"] not in MODES:
+        raise UsageError(f"parameter mode: must be one of {', '.join(MODES)}, got {values['mode']!r}")
+    for name in ("match_timeout", "step_timeout", "command_wait"):
+        if not values[name] > 0:
+            raise UsageError(f"parameter {name}: must be > 0, got {values[name]!r}")
+    return values
+
+
+def scenario_configuration(node, role: str) -> Config:
+    """Validate the node's scenario parameters (the shared ones and ``role``'s own) into a Config.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter and the rule it breaks.
+    """
+    fields = {}
+    for name, parameter in node.get_parameters_by_prefix("").items():
+        if name in PROCESS_PARAMETERS or name in _RCLPY_PARAMETERS:
+            continue
+        fields[name] = _plain(parameter.value)
+        _describe(node, name, f"scenario field {name} (validated by multiamc_core.config)")
+    source = f"parameters of {node.get_fully_qualified_name()}"
+    if not fields:
+        raise ConfigError(source, "(all)", "no scenario parameters: start the node with --params-file FILE")
+    return parse_sections(split_parameters(fields, role), source, node=role)
+
+
+def use_sim_time(node, enabled: bool) -> None:
+    """Run the node's clock on /clock (lock-step) or on the system clock."""
+    node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, enabled)])
+
+
+def _describe(node, name: str, description: str) -> None:
+    """Make a parameter declared from the overrides read-only, with its description."""
+    node.set_descriptor(name, ParameterDescriptor(name=name, type=node.get_parameter(name).type_.value,
+                                                  description=description, read_only=True))
+
+
+def _plain(value):
+    """A parameter value as the configuration reads it (arrays as lists)."""
+    return list(value) if isinstance(value, (array.array, tuple, list)) else value

@@ -70,13 +70,21 @@ class GraphNode(Node):
         self.guard = InputGuard(self.get_logger().warning)
         self.qos = loop_qos()
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
+        self.acknowledged = []  # publishers whose last samples must reach their readers before the node exits
         self.outcome: BaseException | None = None
         self.done = False
 
     # -- topics -------------------------------------------------------------------------------------
-    def publisher(self, topic: str):
-        """A publisher of one of the graph's topics (type from the topic table)."""
-        return self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
+    def publisher(self, topic: str, acknowledged: bool = True):
+        """A publisher of one of the graph's topics (type from the topic table).
+
+        ``acknowledged``: at exit, wait until its readers have acknowledged every
+        sample (for a last sample someone still needs, e.g. u of the last step).
+        """
+        pub = self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
+        if acknowledged:
+            self.acknowledged.append(pub)
+        return pub
 
     def subscription(self, topic: str, callback):
         """A subscription to one of the graph's topics; ``callback(msg, info)`` (a RunFailure ends the run)."""
@@ -202,7 +210,7 @@ def _shutdown(node: GraphNode | None, code: int = 0) -> int:
             node.get_logger().error(str(error))
             code = getattr(error, "exit_code", 1)
         else:
-            for publisher in node.publishers:  # the last samples reach their readers before the node goes
+            for publisher in node.acknowledged:  # the last samples reach their readers before the node goes
                 publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         path = node.runtime["report_path"] if hasattr(node, "runtime") else ""
         if path:

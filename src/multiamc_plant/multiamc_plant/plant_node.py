@@ -32,9 +32,10 @@ class PlantNode(GraphNode):
         cfg = self.config
         self.plant = make_plant(cfg, [cfg.theta], [cfg.case], [cfg.seed])
         self.ts_ns = round(cfg.sample_time * 1e9)
-        pubs = {"y": self.publisher("y"), "y_history": self.publisher("y_history")}
+        # Every y is used before the plant ends (it ends on u of the last step): no acknowledgements to wait for.
+        pubs = {"y": self.publisher("y", False), "y_history": self.publisher("y_history", False)}
         if self.lockstep:
-            pubs["/clock"] = self.publisher("/clock")
+            pubs["/clock"] = self.publisher("/clock", False)
         self.pubs = pubs
         self.u_steps = SequenceSteps("u")
         self.subscription("u", self._on_u)

@@ -17,7 +17,6 @@ import time
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -31,7 +30,7 @@ from .topics import TOPICS, loop_qos, message_class, subscriber_count
 #: Set by an orchestrator for the nodes it starts: the node exits when that process dies.
 PARENT_ENV = "MULTIAMC_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
-ACK_TIMEOUT_S = 1.0
+LINGER_S = 0.2  # after the last step, before the node goes
 
 
 class RunFailure(RuntimeError):
@@ -70,21 +69,13 @@ class GraphNode(Node):
         self.guard = InputGuard(self.get_logger().warning)
         self.qos = loop_qos()
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
-        self.acknowledged = []  # publishers whose last samples must reach their readers before the node exits
         self.outcome: BaseException | None = None
         self.done = False
 
     # -- topics -------------------------------------------------------------------------------------
-    def publisher(self, topic: str, acknowledged: bool = True):
-        """A publisher of one of the graph's topics (type from the topic table).
-
-        ``acknowledged``: at exit, wait until its readers have acknowledged every
-        sample (for a last sample someone still needs, e.g. u of the last step).
-        """
-        pub = self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
-        if acknowledged:
-            self.acknowledged.append(pub)
-        return pub
+    def publisher(self, topic: str):
+        """A publisher of one of the graph's topics (type from the topic table)."""
+        return self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
 
     def subscription(self, topic: str, callback):
         """A subscription to one of the graph's topics; ``callback(msg, info)`` (a RunFailure ends the run)."""
@@ -194,6 +185,10 @@ def main(node_class, args=None) -> int:
         executor.add_node(node)
         while not node.done and stop.signal is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+        if node.outcome is None and stop.signal is None:  # done: serve late repairs of the last samples a moment
+            linger = time.monotonic() + LINGER_S
+            while (left := linger - time.monotonic()) > 0 and stop.signal is None:
+                executor.spin_once(timeout_sec=min(left, 0.05))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, UsageError) as exc:
@@ -209,9 +204,6 @@ def _shutdown(node: GraphNode | None, code: int = 0) -> int:
         if error is not None:
             node.get_logger().error(str(error))
             code = getattr(error, "exit_code", 1)
-        else:
-            for publisher in node.acknowledged:  # the last samples reach their readers before the node goes
-                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         path = node.runtime["report_path"] if hasattr(node, "runtime") else ""
         if path:
             with open(path, "w") as f:

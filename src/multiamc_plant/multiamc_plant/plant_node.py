@@ -21,6 +21,9 @@ from multiamc_graph.node import GraphNode, RunFailure, main as graph_main
 from multiamc_graph.steps import SequenceSteps
 from multiamc_graph.topics import graph_topics
 
+UNKNOWN = "_NODE_NAME_UNKNOWN_"  # the graph API's name for a publisher whose node is not discovered yet
+STRANGER_GRACE_S = 2.0  # how long such a publisher may stay unknown before it counts as a stranger
+
 
 class PlantNode(GraphNode):
     """Adapter between a one-run :class:`~multiamc_core.plant.SimulatedPlant` and the topics."""
@@ -32,10 +35,9 @@ class PlantNode(GraphNode):
         cfg = self.config
         self.plant = make_plant(cfg, [cfg.theta], [cfg.case], [cfg.seed])
         self.ts_ns = round(cfg.sample_time * 1e9)
-        # Every y is used before the plant ends (it ends on u of the last step): no acknowledgements to wait for.
-        pubs = {"y": self.publisher("y", False), "y_history": self.publisher("y_history", False)}
+        pubs = {"y": self.publisher("y"), "y_history": self.publisher("y_history")}
         if self.lockstep:
-            pubs["/clock"] = self.publisher("/clock", False)
+            pubs["/clock"] = self.publisher("/clock")
         self.pubs = pubs
         self.u_steps = SequenceSteps("u")
         self.subscription("u", self._on_u)
@@ -50,27 +52,43 @@ class PlantNode(GraphNode):
 
     # -- start-up -------------------------------------------------------------------------------------
     def _settle(self) -> None:
-        """Matching is seen by the writer first: give every reader time to match the writers too."""
+        """Matching is seen by the writer first: give every reader time to match the writers too, and
+        check that no stranger publishes on the graph's topics; then start."""
         timer = None
+        settled = time.monotonic() + self.runtime["settle_time"]
+        deadline = settled + STRANGER_GRACE_S
 
         def start():
-            timer.cancel()
-            self._start()
-        timer = self.wall_timer(self.runtime["settle_time"], start)
+            if time.monotonic() >= settled and self._check_strangers(deadline):
+                timer.cancel()
+                self._start()
+        timer = self.wall_timer(0.01, start)
 
-    def _check_strangers(self) -> None:
-        """Refuse to start while a node outside the graph publishes on one of its topics."""
+    def _strangers(self) -> list[str]:
+        """'topic: node' for each publisher on one of the graph's topics that is not the graph's own."""
         ns = self.get_namespace().rstrip("/")
+        found = []
         for topic in graph_topics(self.config.scheme, self.runtime["mode"]):
             expected = f"{ns}/{topic.publisher}"
-            strangers = [p for p in self.publishers_of(topic.name) if p != expected]
-            if strangers:
-                raise RunFailure(f"topic {self.resolve_topic_name(topic.name)} is also published by "
-                                 f"{', '.join(strangers)}, which is not part of this graph (expected only {expected});"
-                                 f" stop it, or run the graph in another namespace or ROS_DOMAIN_ID")
+            found += [f"{self.resolve_topic_name(topic.name)}: {p}" for p in self.publishers_of(topic.name)
+                      if p != expected]
+        return found
+
+    def _check_strangers(self, deadline: float) -> bool:
+        """True when nobody outside the graph publishes on its topics; RunFailure if somebody does.
+
+        A publisher whose node is not known yet (discovery still in progress) is
+        given until ``deadline`` to turn out to be one of the graph's.
+        """
+        strangers = self._strangers()
+        if not strangers:
+            return True
+        if all(UNKNOWN in s for s in strangers) and time.monotonic() < deadline:
+            return False
+        raise RunFailure(f"{'; '.join(strangers)}: not part of this graph, yet publishing on its topics; "
+                         f"stop it, or run the graph in another namespace or ROS_DOMAIN_ID")
 
     def _start(self) -> None:
-        self._check_strangers()
         self.pubs["y_history"].publish(Float64MultiArray(data=self.plant.past_outputs[0].tolist()))
         self.started = time.perf_counter()
         self.get_logger().info(f"running {self.config.steps} steps ({self.runtime['mode']})")

@@ -12,9 +12,9 @@ import pytest
 
 from multiamc_bag import read_bag
 from multiamc_core.config import load_config
-from domains import next_domain_id
+from domains import INSTALL, ROOT, next_domain_id
 from multiamc_core.simulation import simulate
-from orchestrator import ROOT, Graph, GraphError
+from multiamc_bringup.graph import Graph, GraphError
 
 
 
@@ -22,7 +22,7 @@ def _graph(path, tmp_path, mode="lockstep", node_parameters=None, nodes=None, **
     overrides = {f"scenario.{k}": v for k, v in scenario.items()}
     config = load_config(path, overrides)
     kw = {} if nodes is None else {"nodes": nodes}
-    return config, Graph(config, overrides, mode, "/faults", tmp_path, domain_id=next_domain_id(),
+    return config, Graph(config, overrides, mode, "/faults", tmp_path, INSTALL, domain_id=next_domain_id(),
                          node_parameters=node_parameters, **kw)
 
 

@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from multiamc_core.config import load_config
-from domains import next_domain_id
+from domains import INSTALL, ROOT, next_domain_id
 from multiamc_core.simulation import simulate
 
 
 
 def _run(workspace, config_path, tmp_path, mode="lockstep", **scenario):
-    from orchestrator import Graph
+    from multiamc_bringup.graph import Graph
     overrides = {f"scenario.{k}": v for k, v in scenario.items()}
     config = load_config(config_path, overrides)
-    graph = Graph(config, overrides, mode, "/equiv", tmp_path, domain_id=next_domain_id())
+    graph = Graph(config, overrides, mode, "/equiv", tmp_path, INSTALL, domain_id=next_domain_id())
     return config, graph.run()
 
 
@@ -51,13 +51,12 @@ def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, t
     assert report["wall_s"] >= 2.85  # 30 ticks of 0.1 s
     assert report["deadline_misses"] >= 0 and report["latency_ms"]["p50"] > 0
     assert len(result.recording.values["y"]) == 30
-    assert result.recording.values["/clock"] == [round(k * 0.1 * 1e9) for k in range(30)]
+    assert "/clock" not in result.recording.values  # sim time is lock-step only
 
 
 def test_the_demo_command_prints_a_summary(workspace, tmp_path):
     import subprocess
     import sys
-    from orchestrator import ROOT
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "5", "--out",
                           str(tmp_path / "run"), "--domain-id", str(next_domain_id())],
                          capture_output=True, text=True, timeout=120)

@@ -11,17 +11,16 @@ from rosbags.highlevel import AnyReader
 
 from multiamc_bag import read_bag, recover, run_metrics
 from multiamc_core.config import load_config
-from domains import next_domain_id
+from domains import INSTALL, ROOT, next_domain_id
 from multiamc_core.simulation import simulate
-from orchestrator import ROOT
 
 
 
 def test_bag_is_complete_and_its_metrics_equal_the_simulation(workspace, default_config_path, tmp_path):
-    from orchestrator import Graph
+    from multiamc_bringup.graph import Graph
     overrides = {"scenario.theta": 0.2, "scenario.case": "noisy", "scenario.seed": 2}
     config = load_config(default_config_path, overrides)
-    Graph(config, overrides, "lockstep", "/rec", tmp_path, domain_id=next_domain_id()).run()
+    Graph(config, overrides, "lockstep", "/rec", tmp_path, INSTALL, domain_id=next_domain_id()).run()
     run = read_bag(tmp_path / "bag")  # raises unless every topic has exactly one sample per step
     for topic in ("y", "u", "y_ref", "theta_sigma", "beta", "diagnostics", "/clock"):
         assert len(run.sample_steps[topic]) == config.steps, topic

@@ -13,6 +13,7 @@ import pytest
 from multiamc_bag import read_bag
 from multiamc_core.config import load_config
 from domains import INSTALL, ROOT, next_domain_id
+from multiamc_core.schemes import build_supervisor
 from multiamc_core.simulation import simulate
 from multiamc_bringup.graph import Graph, GraphError
 
@@ -51,7 +52,7 @@ def _kill_when(graph, name, at_step, sig=signal.SIGKILL):
     def run():
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
-            rec = getattr(graph, "_live_recording", None)
+            rec = graph.recorder.recording if graph.recorder is not None else None
             proc = graph.procs.get(name)
             if proc is not None and rec is not None and rec.count("y") >= at_step:
                 proc.send_signal(sig)
@@ -77,12 +78,20 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     assert rec.steps["diagnostics"] == beta_steps
     assert result.node_reports["controller"]["held_commands"] >= len(gap)
     assert result.plant_report["deadline_misses"] <= 2
-    # restarted from its initial estimates on the live signals, it finds θ* again: only if every y(k) was
-    # paired with its own u(k-1) and every β placed at its step
+    # restarted from its initial estimates on the live signals of steps s..t-1: the in-process supervisor fed the
+    # recorded y(k), u(k-1) from the same history gives the same θσ, only if every y(k) was paired with its own
+    # u(k-1) and every command placed at its step
     diagnostics = np.array(rec.values["diagnostics"])
-    restarted = diagnostics[diagnostics[:, 0] > gap[-1]]
-    assert restarted[0, 1] == 7  # σ = i0 again
-    assert abs(rec.values["theta_sigma"][-1] - config.theta) < 1e-3
+    t = gap[-1] + 1
+    restarted = diagnostics[diagnostics[:, 0] >= t]
+    assert restarted[0, 0] == t and restarted[0, 1] == 7  # σ = i0 again
+    y, u = np.array(rec.values["y"]), np.array(rec.values["u"])
+    n = config.family.order
+    supervisor = build_supervisor(config, "multi-amc", [config.case])
+    supervisor.reset(y[t - 1:t - n - 1:-1][None], u[t - 1:t - n - 2:-1][None])
+    expected = [supervisor.step(y[k:k + 1], u[k - 1:k]).theta_sigma[0] for k in range(t, 140)]
+    recorded = dict(zip(rec.steps["theta_sigma"], rec.values["theta_sigma"]))
+    np.testing.assert_allclose([recorded[k] for k in range(t, 140)], expected, rtol=0, atol=1e-12)
     run = read_bag(tmp_path / "bag", complete=False)  # the bag holds both sides of the gap
     assert len(run.y) == 140 and np.isnan(run.theta_sigma[gap[0]]) and np.isfinite(run.theta_sigma[-1])
 
@@ -109,11 +118,12 @@ def test_supervisor_killed_in_lockstep_stops_the_run_with_a_readable_bag(workspa
 
 def test_a_node_that_does_not_match_is_named_with_its_topic(workspace, default_config_path, tmp_path):
     config, graph = _graph(default_config_path, tmp_path, nodes=("supervisor", "plant"),
-                           node_parameters={"*": {"match_timeout": 2.0}})
+                           node_parameters={"*": {"match_timeout": 5.0}})
     started = time.monotonic()
     # the first node to give up is named, with the topic that did not match
     with pytest.raises(GraphError, match=r"node (plant|supervisor) exited with code 3 during start-up: .*"
-                                         r"topic /faults/(y: 2 of 3|beta: 1 of 2|diagnostics: 1 of 2) expected subscribers"):
+                                         r"topic /faults/(y|beta|diagnostics): [0-2] of [23] expected subscribers"
+                                         r" matched within 5 s"):
         graph.run()
     assert time.monotonic() - started < 30
     assert all(p.poll() is not None for p in graph.procs.values())

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from multiamc_core.config import NODE_FIELDS
-from multiamc_graph.node import PARENT_ENV
+from multiamc_graph.node import PARENT_ENV, middleware_defaults
 from multiamc_graph.topics import NODES, graph_topics
 
 #: Package and executable of each node; started in this order (the plant starts the loop, so it goes last).
@@ -121,7 +121,7 @@ class Graph:
         self.config, self.overrides, self.mode = config, overrides, mode
         self.namespace, self.out = "/" + namespace.strip("/"), Path(out)
         self.env = dict(workspace_environment(install), PYTHONUNBUFFERED="1", **{PARENT_ENV: str(os.getpid())})
-        self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        middleware_defaults(self.env)
         if domain_id is not None:
             self.env["ROS_DOMAIN_ID"] = str(domain_id)
         self.domain_id = int(self.env.get("ROS_DOMAIN_ID", "0"))
@@ -192,7 +192,8 @@ class Graph:
         if self.record:
             self.bag = self._open_bag()
         context = Context()
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
+            os.environ[name] = self.env[name]
         rclpy.init(context=context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         executor = None
         try:

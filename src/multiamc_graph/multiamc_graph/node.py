@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -31,6 +32,7 @@ from .topics import TOPICS, loop_qos, message_class, subscriber_count
 PARENT_ENV = "MULTIAMC_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 LINGER_S = 0.2  # after the last step, before the node goes
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
 
 
 class RunFailure(RuntimeError):
@@ -162,6 +164,12 @@ class _StopRequest:
         self.signal = signum
 
 
+def middleware_defaults(env=os.environ) -> None:
+    """Discovery on this host only and the project's Fast DDS profile, unless the environment says otherwise."""
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
+
+
 def exit_with_parent() -> None:
     """If an orchestrator started this process, die with it (Linux parent-death signal)."""
     parent = os.environ.get(PARENT_ENV)
@@ -176,7 +184,7 @@ def main(node_class, args=None) -> int:
     """rclpy's stock main for one :class:`GraphNode` class; returns the exit code."""
     stop = _StopRequest()
     exit_with_parent()
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # this host only, unless told otherwise
+    middleware_defaults()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:

@@ -1,0 +1,20 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!-- multiamc default Fast DDS participant profile: a new participant announces itself 20 times at 50 ms,
+     then every 0.5 s, so that a node (re)started next to running ones is discovered in well under a second
+     (Fast DDS defaults: 5 at 100 ms, then every 3 s, measured 0-2.5 s). Used unless
+     FASTRTPS_DEFAULT_PROFILES_FILE names another file. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="multiamc" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
+          <initialAnnouncements>
+            <count>20</count>
+            <period><nanosec>50000000</nanosec></period>
+          </initialAnnouncements>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>

@@ -1,0 +1,68 @@
+"""The 3-process rclpy ring of scripts/ring_bench.py: it runs, measures, and leaves no process behind."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from domains import next_domain_id
+
+ring_bench = pytest.importorskip("ring_bench")
+pytest.importorskip("rclpy")
+
+SCRIPT = os.path.join(os.path.dirname(__file__), "..", "scripts", "ring_bench.py")
+
+
+def _gone(pid: int, within_s: float = 2.0) -> bool:
+    end = time.monotonic() + within_s
+    while time.monotonic() < end:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_short_ring_gives_a_rate_and_leaves_no_process(executor):
+    result = ring_bench.run_ring(200, next_domain_id(), executor=executor, timeout_s=30)
+    assert result.rounds == 200
+    assert math.isfinite(result.rounds_per_s) and result.rounds_per_s > 0
+    assert len(result.pids) == 3
+    assert all(_gone(pid) for pid in result.pids), "a ring process is still there"
+
+
+def test_ring_rounds_per_s_is_a_positive_float():
+    rate = ring_bench.ring_rounds_per_s(200, next_domain_id())
+    assert isinstance(rate, float) and math.isfinite(rate) and rate > 0
+
+
+def _children(pid: int) -> set[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return {int(p) for p in out.stdout.split()}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_to_the_command_stops_every_process(sig):
+    proc = subprocess.Popen([sys.executable, SCRIPT, "--rounds", "1000000", "--domain-id", str(next_domain_id())],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + 20
+    while len(_children(proc.pid)) < 3 and time.monotonic() < end:
+        time.sleep(0.05)
+    children = _children(proc.pid)
+    assert len(children) == 3, "the three ring processes did not start"
+    time.sleep(0.5)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=15)
+    assert proc.returncode == 128 + sig
+    assert "Traceback" not in out + err
+    assert all(_gone(pid) for pid in children), "a ring process survived the signal"
+
+
+def test_help():
+    out = subprocess.run([sys.executable, SCRIPT, "--help"], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0 and "--rounds" in out.stdout and "--executor" in out.stdout

@@ -316,8 +316,12 @@ def run_ring(rounds: int = 2000, domain_id: int | None = None, *, executor: str 
                     p.wait(timeout=3.0)
                 except subprocess.TimeoutExpired:
                     pass
-        finally:
-            _stop_all(procs)
+        finally:  # a second Ctrl-C must not cut the cleanup short: it is delivered once all are reaped
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+            try:
+                _stop_all(procs)
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if not (report["seconds"] > 0 and math.isfinite(report["seconds"])):
         raise RingBenchError(f"ring timing is not positive: {report['seconds']!r}")
     return RingResult(rounds, report["seconds"], executor, domain, pids, report["match_s"], report["warmup_s"],

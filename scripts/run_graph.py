@@ -2,129 +2,203 @@
 """Run one experiment on the ROS 2 node graph: plant, supervisor and controller as processes.
 
 Starts the three nodes from the colcon install space (what `ros2 run` runs),
-waits until every publisher has matched its subscribers, runs the scenario in
-lock-step (deterministic; equals scripts/simulate.py) or real-time mode, stops
-every node (SIGINT, then SIGTERM), prints a summary and writes it to
-OUT/summary.json. Exit status 0 on success, 1 if a node failed.
+records every topic into OUT/bag (rosbag2, MCAP), runs the scenario in
+lock-step (deterministic; equals scripts/simulate.py) or real-time mode,
+prints a summary and writes it to OUT/summary.json, then draws the figures
+into OUT/figures. Ctrl-C or SIGTERM at any moment stops the nodes and closes
+the bag (a second one skips the figures); an interrupted run's summary says
+so. Exit status 0 on success, 1 if a node failed, 2 for bad arguments, 130
+or 143 when interrupted.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # first of all, before the slow imports: signals stop the run cleanly
+    from multiamc_bringup.interrupts import Interrupts
+    INTERRUPTS = Interrupts("run_graph.py").install()
+
 import json
-import signal
+import math
+import re
 import sys
 import time
 from pathlib import Path
 
 import _cli
+from multiamc_bag.signals import Interrupted
 from simulate import format_metrics, scenario_overrides, scenario_parser
 
 INSTALL = _cli.ROOT / "ros2_ws" / "install"
+#: ROS_DOMAIN_IDs that Fast DDS can map to UDP ports on Linux.
+DOMAIN_IDS = range(0, 233)
+_NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 
 
-def summary_of(config, result, metrics: dict, mode: str, namespace: str) -> dict:
-    """What summary.json holds."""
-    report = result.plant_report
-    return {
+def strict(value):
+    """``value`` with every non-finite float replaced by None (summary.json is strict JSON)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(v) for v in value]
+    return value
+
+
+def summary_of(config, graph, result, metrics: dict | None) -> dict:
+    """What summary.json holds (metrics None: the run ended before it could be measured)."""
+    report = result.plant_report if result is not None else {}
+    summary = {
         "scheme": config.scheme, "theta": config.theta, "case": config.case, "seed": config.seed,
-        "steps": config.steps, "mode": mode, "namespace": namespace, "config": config.source,
-        "rms": metrics["rms"], "convergence_s": metrics["convergence_s"], "switches": metrics["switches"],
-        "final_sigma": metrics["final_sigma"], "final_theta_sigma": metrics["final_theta_sigma"],
-        "diverged": metrics["diverged"], "deadline_misses": report.get("deadline_misses"),
-        "latency_ms": report.get("latency_ms"), "startup_s": result.startup_s, "wall_s": result.wall_s,
-        "steps_per_s": report.get("steps_per_s"), "exit_codes": result.exit_codes,
+        "steps": config.steps, "mode": graph.mode, "namespace": graph.namespace, "config": config.source,
+        "bag": str(graph.bag_path), "interrupted": graph.interrupts.interrupted,
+        "steps_completed": graph.steps_completed(),
+        "deadline_misses": report.get("deadline_misses"), "latency_ms": report.get("latency_ms"),
+        "steps_per_s": report.get("steps_per_s"),
     }
+    for key in ("rms", "convergence_s", "switches", "final_sigma", "final_theta_sigma", "diverged"):
+        summary[key] = None if metrics is None else metrics.get(key)
+    if result is not None:
+        summary.update(startup_s=result.startup_s, wall_s=result.wall_s, exit_codes=result.exit_codes,
+                       rejected={name: rep.get("rejected", {}) for name, rep in result.node_reports.items()},
+                       failures=result.failures, restarts=result.restarts, foreign=result.foreign(),
+                       foreign_publishers=result.strangers)
+    return strict(summary)
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt  # SIGINT and SIGTERM: nodes stopped, bag closed
+def write_summary(out: Path, summary: dict, interrupts) -> None:
+    with interrupts.protected():
+        (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False))
 
 
-def run_one(config, overrides, args, out: Path) -> dict:
-    """Run the graph once into ``out``; print and return its summary (metrics from the bag)."""
-    from multiamc_bag import read_bag, run_metrics
-    from multiamc_bringup.graph import Graph, GraphError
-    try:
-        graph = Graph(config, overrides, args.mode, args.namespace, out, INSTALL, args.domain_id)
-    except GraphError as exc:
-        _cli.fail(str(exc), code=1)
-    print(f"graph: {config.scheme}, θ* = {config.theta:g}, {config.case}, seed {config.seed}, "
-          f"{config.steps} steps, {args.mode}, namespace {graph.namespace}", file=sys.stderr)
-    try:
-        result = graph.run()
-    except GraphError as exc:
-        _cli.fail(f"{exc} (logs in {out / 'logs'}; bag so far in {graph.bag_path})", code=1)
-    except KeyboardInterrupt:
-        graph.stop()
-        _cli.fail(f"interrupted; every node was stopped and the bag closed ({graph.bag_path})", code=130)
-    run = read_bag(graph.bag_path, complete=not (result.failures or result.restarts))
-    metrics = run_metrics(run)
-    summary = summary_of(config, result, metrics, args.mode, graph.namespace)
-    summary["bag"] = str(graph.bag_path)
-    summary["rejected"] = {name: rep.get("rejected", {}) for name, rep in result.node_reports.items()}
-    summary["failures"] = result.failures
-    summary["restarts"] = result.restarts
-    summary["foreign"] = result.foreign()
-    summary["foreign_publishers"] = result.strangers
-    if not args.no_figures:
-        from multiamc_bag.figures import plot_runs
-        summary["figures"] = [str(p) for p in plot_runs([run], out / "figures")]
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+def print_summary(config, summary: dict, out: Path) -> None:
+    metrics = {k: summary.get(k) for k in ("rms", "convergence_s", "switches", "final_sigma",
+                                            "final_theta_sigma", "diverged")}
     print(format_metrics(config, metrics))
-    lat = summary["latency_ms"] or {}
+    lat = summary.get("latency_ms") or {}
     print(f"  deadline misses                    : {summary['deadline_misses']}")
     if lat.get("p50") is not None:
         print(f"  y(k)→u(k) latency p50 / p99 / max  : {lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms")
-    print(f"  start-up to first step, wall time  : {result.startup_s:.2f} s, {result.wall_s:.2f} s")
-    print(f"bag: {graph.bag_path}")
-    if summary.get("figures"):
-        print(f"figures: {out / 'figures'}")
-    rejected = {f"{n}/{t}": c for n, r in summary["rejected"].items() for t, c in r.items()}
+    if summary.get("startup_s") is not None:
+        print(f"  start-up to first step, wall time  : {summary['startup_s']:.2f} s, {summary['wall_s']:.2f} s")
+    rejected = {f"{n}/{t}": c for n, r in summary.get("rejected", {}).items() for t, c in r.items()}
     if rejected:
         print(f"  rejected inputs                    : {rejected}")
+    foreign = {f"{n}/{t}": c for n, r in summary.get("foreign", {}).items() for t, c in r.items()}
+    if foreign:
+        print(f"  samples from outside the graph     : {foreign} (publishers: {summary['foreign_publishers']})")
+    print(f"bag: {summary['bag']}")
     print(f"summary: {out / 'summary.json'}")
+
+
+def run_one(config, overrides, args, out: Path, interrupts) -> dict:
+    """Run the graph once into ``out``; print and return its summary (metrics from the bag)."""
+    from multiamc_bag import BagError, read_bag, run_metrics
+    from multiamc_bringup.graph import Graph, GraphError
+    try:
+        graph = Graph(config, overrides, args.mode, args.namespace, out, INSTALL, args.domain_id,
+                      interrupts=interrupts)
+    except GraphError as exc:
+        _cli.fail(str(exc), code=1)
+    theta = ",".join(f"{v:g}" for v in config.theta_vector) if hasattr(config, "theta_vector") else f"{config.theta:g}"
+    print(f"graph: {config.scheme}, θ* = {theta}, {config.case}, seed {config.seed}, {config.steps} steps, "
+          f"{args.mode}, namespace {graph.namespace}", file=sys.stderr)
+    try:
+        result = graph.run()
+    except GraphError as exc:
+        write_summary(out, summary_of(config, graph, None, None), interrupts)
+        _cli.fail(f"{exc} (logs in {out / 'logs'}; the bag so far, closed, in {graph.bag_path})", code=1)
+    except Interrupted:
+        write_summary(out, summary_of(config, graph, None, None), interrupts)
+        print(f"interrupted after {graph.steps_completed()} of {config.steps} steps: every node was stopped; "
+              f"the bag is closed and readable ({graph.bag_path}); summary in {out / 'summary.json'}",
+              file=sys.stderr)
+        raise
+    try:
+        run = read_bag(graph.bag_path, complete=not (result.failures or result.restarts))
+    except BagError as exc:
+        _cli.fail(f"{exc} (logs in {out / 'logs'})", code=1)
+    summary = summary_of(config, graph, result, run_metrics(run))
+    write_summary(out, summary, interrupts)
+    print_summary(config, summary, out)
     for restart in result.restarts:
         print(f"WARNING: {restart}; it was restarted and the run completed", file=sys.stderr)
     for failure in result.failures:
         print(f"FAILED: {failure}", file=sys.stderr)
+    if not args.no_figures and not interrupts.hurry:
+        from multiamc_bag.figures import plot_runs
+        try:
+            figures = plot_runs([run], out / "figures")
+        except Interrupted:
+            print(f"interrupted while drawing the figures; the run, its bag and summary are complete ({out})",
+                  file=sys.stderr)
+            raise
+        print(f"figures: {out / 'figures'} ({len(figures)})")
     return summary
 
 
-def main(argv=None) -> int:
+def check_arguments(args) -> None:
+    """Refuse bad graph arguments before anything is created (exit 2, naming the flag)."""
+    if not _NAMESPACE.match(args.namespace):
+        _cli.fail(f"--namespace {args.namespace!r}: not a ROS 2 namespace (absolute, '/'-separated names of "
+                  f"letters, digits and '_', not starting with a digit), e.g. /multiamc")
+    if args.domain_id is not None and args.domain_id not in DOMAIN_IDS:
+        _cli.fail(f"--domain-id {args.domain_id}: must be in 0..{DOMAIN_IDS[-1]} (ROS_DOMAIN_ID on Linux)")
+    if args.out is not None and args.out.is_dir() and any(args.out.iterdir()):
+        _cli.fail(f"--out {args.out}: already holds files (a previous run?); choose a new or empty folder")
+    if args.out is not None:
+        _cli.require_output_dir(args.out, "--out")
+    if not (INSTALL / "setup.bash").exists():
+        _cli.fail(f"{INSTALL / 'setup.bash'} not found: build the workspace first (./scripts/build)")
+
+
+def main(argv=None, interrupts=None) -> int:
+    from multiamc_bringup.interrupts import Interrupts
+    interrupts = interrupts or Interrupts("run_graph.py")
     parser = scenario_parser(__doc__)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")
     parser.add_argument("--namespace", default="/multiamc", help="ROS 2 namespace of the graph (default: %(default)s)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
     parser.add_argument("--out", type=Path,
-                        help="output folder (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>_<date-time>)")
+                        help="output folder, new or empty (default: runs/<scheme>_<case>_theta<θ*>_seed<seed>_<date-time>)")
     parser.add_argument("--compare", action="store_true",
                         help="run Multi-AMC, AMC and APPC on the scenario and overlay them (OUT/<scheme>/, OUT/figures/)")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     args = parser.parse_args(argv)
+    check_arguments(args)
     overrides = scenario_overrides(args)
     config = _cli.load_config_or_exit(args.config, overrides)
     _cli.require_verified_bank(config, args.accept_failed_checks)
-    for signum in (signal.SIGINT, signal.SIGTERM):  # also when started in the background (SIGINT ignored)
-        signal.signal(signum, _interrupt)
     name = "compare" if args.compare else config.scheme
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{config.theta:g}_seed{config.seed}_{stamp}"
-    if not args.compare:
-        return 1 if run_one(config, overrides, args, out)["failures"] else 0
+    theta = "-".join(f"{v:g}" for v in getattr(config, "theta_vector", [config.theta]))
+    out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{theta}_seed{config.seed}_{stamp}"
+    _cli.require_output_dir(out, "--out")
+    try:
+        if not args.compare:
+            return 1 if run_one(config, overrides, args, out, interrupts).get("failures") else 0
+        return compare(args, overrides, out, interrupts)
+    except Interrupted as exc:
+        return exc.code
+
+
+def compare(args, overrides, out: Path, interrupts) -> int:
+    """Multi-AMC, AMC and APPC on one scenario, each in OUT/<scheme>/, overlaid in OUT/figures/."""
     from multiamc_bag import read_bag
     from multiamc_bag.figures import plot_runs
     runs = []
     for scheme in ("multi-amc", "amc", "appc"):
         scheme_overrides = dict(overrides, **{"scenario.scheme": scheme})
         scheme_config = _cli.load_config_or_exit(args.config, scheme_overrides)
-        summary = run_one(scheme_config, scheme_overrides, args, out / scheme)
-        if summary["failures"]:
+        summary = run_one(scheme_config, scheme_overrides, args, out / scheme, interrupts)
+        if summary.get("failures"):
             _cli.fail(f"{scheme}: a node failed; no comparison drawn", code=1)
         runs.append(read_bag(summary["bag"]))
         print()
-    figures = plot_runs(runs, out / "figures")
-    print(f"comparison figures ({len(figures)}): {out / 'figures'}")
+    if not args.no_figures and not interrupts.hurry:
+        figures = plot_runs(runs, out / "figures")
+        print(f"comparison figures ({len(figures)}): {out / 'figures'}")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(interrupts=INTERRUPTS))

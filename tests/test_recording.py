@@ -71,22 +71,30 @@ def _wait_for_bag_growth(tmp_path, seconds):
     time.sleep(seconds)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_stopping_the_orchestrator_closes_the_bag(workspace, tmp_path, signum):
+@pytest.mark.parametrize("signals", [[signal.SIGINT], [signal.SIGTERM], [signal.SIGINT, signal.SIGINT],
+                                     [signal.SIGTERM, signal.SIGINT]])
+def test_stopping_the_orchestrator_closes_the_bag(workspace, tmp_path, signals):
     proc = _start_run_graph(tmp_path)
     try:
         _wait_for_bag_growth(tmp_path, 2.5)
-        proc.send_signal(signum)
+        for signum in signals:  # a second one 0.2 s later may skip the figures, never the bag
+            proc.send_signal(signum)
+            time.sleep(0.2)
         out, err = proc.communicate(timeout=30)
     finally:
         os.killpg(proc.pid, signal.SIGKILL) if proc.poll() is None else None
-    assert proc.returncode == 130, err
-    assert "bag closed" in err
+    assert proc.returncode == 128 + signals[0], err
+    assert "the bag is closed and readable" in err and "Traceback" not in err + out
     bag = tmp_path / "run" / "bag"
     run = read_bag(bag, complete=False)
     assert 5 <= len(run.y) < 300
     with AnyReader([bag]) as reader:
         assert sum(1 for _ in reader.messages()) > 5 * len(run.y)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["interrupted"] is True and 5 <= summary["steps_completed"] <= len(run.y)
+    assert run.scenario["interrupted"] is True and run.scenario["steps_completed"] == summary["steps_completed"]
+    logs = "".join(p.read_text() for p in (tmp_path / "run" / "logs").glob("*.log"))
+    assert "Traceback" not in logs and "stopped by SIGINT" in logs
 
 
 def test_a_killed_recording_is_recovered(workspace, tmp_path):

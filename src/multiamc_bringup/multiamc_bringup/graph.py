@@ -21,6 +21,8 @@ from multiamc_core.config import NODE_FIELDS
 from multiamc_graph.node import PARENT_ENV, middleware_defaults
 from multiamc_graph.topics import NODES, graph_topics
 
+from .interrupts import Interrupts
+
 #: Package and executable of each node; started in this order (the plant starts the loop, so it goes last).
 EXECUTABLES = {"supervisor": ("multiamc_supervisor", "supervisor_node"),
                "controller": ("multiamc_controller", "controller_node"),
@@ -113,11 +115,14 @@ class Graph:
         Process parameters (multiamc_graph.parameters.PROCESS_PARAMETERS) by node name, '*' for all.
     nodes : tuple of str
         The nodes to start (default all; fewer, e.g. to run one from elsewhere).
+    interrupts : multiamc_bringup.interrupts.Interrupts, optional
+        The program's signal handling: bag writes and closing are protected
+        sections, and an interrupted run is marked so in the bag.
     """
 
     def __init__(self, config, overrides: dict, mode: str, namespace: str, out: Path, install: Path,
                  domain_id: int | None = None, record: bool = True, node_parameters: dict | None = None,
-                 nodes: tuple[str, ...] = tuple(EXECUTABLES)):
+                 nodes: tuple[str, ...] = tuple(EXECUTABLES), interrupts: Interrupts | None = None):
         self.config, self.overrides, self.mode = config, overrides, mode
         self.namespace, self.out = "/" + namespace.strip("/"), Path(out)
         self.env = dict(workspace_environment(install), PYTHONUNBUFFERED="1", **{PARENT_ENV: str(os.getpid())})
@@ -128,6 +133,7 @@ class Graph:
         self.record = record
         self.node_parameters = node_parameters or {}
         self.nodes = nodes
+        self.interrupts = interrupts or Interrupts("multiamc")  # not installed: only protected sections
         self.failures: list[str] = []
         self.restarts: list[str] = []
         self.dead: set[str] = set()
@@ -190,7 +196,8 @@ class Graph:
         steps = self.config.steps
         limit = timeout_s or (60.0 + (steps * self.config.sample_time * 1.5 if self.mode == "realtime" else steps * 0.05))
         if self.record:
-            self.bag = self._open_bag()
+            with self.interrupts.protected():
+                self.bag = self._open_bag()
         context = Context()
         for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
             os.environ[name] = self.env[name]
@@ -198,7 +205,7 @@ class Graph:
         executor = None
         try:
             self.recorder = Recorder(self.namespace, self.config.scheme, self.mode, self.config.sample_time,
-                                     self.bag, context)
+                                     self.bag, context, self.interrupts.protected)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(self.recorder)
             for name in self.nodes:
@@ -207,23 +214,32 @@ class Graph:
             self._drain(executor, steps)
             self._wait_for_exit(executor)
         finally:
-            codes = self.stop()
-            reports = self._reports()
-            if self.bag is not None:
-                self.bag.update_scenario(deadline_misses=reports["plant"].get("deadline_misses"),
-                                         restarts=self.restarts, failures=self.failures,
-                                         rejected={n: r.get("rejected", {}) for n, r in reports.items()})
-                self.bag.close()
-            if executor is not None:
-                executor.shutdown()
-            if self.recorder is not None:
-                self.recorder.destroy_node()
-            rclpy.try_shutdown(context=context)
+            with self.interrupts.protected():
+                codes = self.stop()
+                reports = self._reports()
+                if self.bag is not None:
+                    self.bag.update_scenario(**self.outcome(reports))
+                    self.bag.close()
+                if executor is not None:
+                    executor.shutdown()
+                if self.recorder is not None:
+                    self.recorder.destroy_node()
+                rclpy.try_shutdown(context=context)
         recording = self.recorder.recording
         wall = time.perf_counter() - started
         startup = (recording.first_y_at - started) if recording.first_y_at else None
         return GraphResult(recording, reports["plant"], startup, wall, codes, reports, list(self.failures),
                            list(self.restarts), dict(self.recorder.strangers))
+
+    def steps_completed(self) -> int:
+        """Steps whose u was recorded: the loop closed that far."""
+        return self.recorder.recording.count("u") if self.recorder is not None else 0
+
+    def outcome(self, reports: dict) -> dict:
+        """What is known only at the end of a run (stored in the bag next to the scenario)."""
+        return {"deadline_misses": reports["plant"].get("deadline_misses"), "restarts": self.restarts,
+                "failures": self.failures, "rejected": {n: r.get("rejected", {}) for n, r in reports.items()},
+                "interrupted": self.interrupts.interrupted, "steps_completed": self.steps_completed()}
 
     def _open_bag(self):
         from multiamc_bag import BagRecorder

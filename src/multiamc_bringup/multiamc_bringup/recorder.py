@@ -71,13 +71,16 @@ class Recorder(Node):
     bag : multiamc_bag.BagRecorder or None
         Where samples go, besides the in-memory :class:`Recording`.
     context : rclpy.context.Context
+    protected : callable
+        Returns a context manager around each bag write (a signal waits until the write is done).
     """
 
-    def __init__(self, namespace: str, scheme: str, mode: str, sample_time: float, bag, context):
+    def __init__(self, namespace: str, scheme: str, mode: str, sample_time: float, bag, context, protected):
         super().__init__("recorder", namespace=namespace, context=context, start_parameter_services=False)
         topics = graph_topics(scheme, mode)
         self.recording = Recording(topics)
         self.bag = bag
+        self.protected = protected
         self.ts_ns = round(sample_time * 1e9)
         self.by_sequence = {t: SequenceSteps(t) for t in ("y", "u", "y_ref")}
         self.commands = {t.name: CommandSteps() for t in topics if t.name in COMMANDS}
@@ -89,7 +92,8 @@ class Recorder(Node):
     def _store(self, topic: str, k: int, data: bytes) -> None:
         self.recording.add(topic, k, data)
         if self.bag is not None:
-            self.bag.write_serialized(topic, k, data)
+            with self.protected():
+                self.bag.write_serialized(topic, k, data)
 
     def _on_sample(self, topic: str, data: bytes, info) -> None:
         if topic == "y" and self.recording.first_y_at is None:

@@ -156,9 +156,8 @@ class _StopRequest:
 
     def __init__(self):
         self.signal = None
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            if signal.getsignal(signum) is not signal.SIG_IGN:
-                signal.signal(signum, self._handle)
+        for signum in (signal.SIGINT, signal.SIGTERM):  # also if inherited ignored: the orchestrator stops us with it
+            signal.signal(signum, self._handle)
 
     def _handle(self, signum, frame):
         self.signal = signum
@@ -202,6 +201,8 @@ def main(node_class, args=None) -> int:
     except (ConfigError, UsageError) as exc:
         rclpy.logging.get_logger(node_class.ROLE).error(str(exc))
         return _shutdown(node, code=2)
+    if stop.signal is not None and node is not None:
+        node.get_logger().info(f"stopped by {signal.Signals(stop.signal).name}")
     return _shutdown(node)
 
 

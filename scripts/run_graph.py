@@ -145,8 +145,6 @@ def check_arguments(args) -> None:
         _cli.fail(f"--domain-id {args.domain_id}: must be in 0..{DOMAIN_IDS[-1]} (ROS_DOMAIN_ID on Linux)")
     if args.out is not None and args.out.is_dir() and any(args.out.iterdir()):
         _cli.fail(f"--out {args.out}: already holds files (a previous run?); choose a new or empty folder")
-    if args.out is not None:
-        _cli.require_output_dir(args.out, "--out")
     if not (INSTALL / "setup.bash").exists():
         _cli.fail(f"{INSTALL / 'setup.bash'} not found: build the workspace first (./scripts/build)")
 

@@ -1,0 +1,57 @@
+"""run_graph.py refuses bad arguments before it creates anything: one line naming the flag, exit 2, no traceback."""
+import subprocess
+import sys
+
+import pytest
+
+from domains import ROOT
+
+RUN = [sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "1", "--no-figures"]
+
+
+def _run(*args, timeout=60):
+    return subprocess.run(RUN + list(args), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("args, flag", [
+    (["--domain-id", "500"], "--domain-id 500"),
+    (["--domain-id", "-1"], "--domain-id -1"),
+    (["--namespace", "bad ns"], "--namespace 'bad ns'"),
+    (["--namespace", "multiamc"], "--namespace 'multiamc'"),
+    (["--namespace", "/1abc"], "--namespace '/1abc'"),
+])
+def test_bad_graph_arguments_are_named_and_nothing_is_created(tmp_path, args, flag):
+    out = tmp_path / "run"
+    result = _run(*args, "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    assert flag in result.stderr and "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused(tmp_path):
+    target = tmp_path / "file"
+    target.write_text("x")
+    result = _run("--out", str(target))
+    assert result.returncode == 2 and "--out" in result.stderr and "Traceback" not in result.stderr
+    assert target.read_text() == "x"
+
+
+def test_out_holding_a_previous_run_is_refused(tmp_path):
+    out = tmp_path / "run"
+    (out / "bag").mkdir(parents=True)
+    (out / "summary.json").write_text("{}")
+    result = _run("--out", str(out))
+    assert result.returncode == 2 and f"--out {out}" in result.stderr and "previous run" in result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["bag", "summary.json"]
+
+
+def test_out_that_cannot_be_created_is_refused(tmp_path):
+    result = _run("--out", "/proc/multiamc/run")
+    assert result.returncode == 2 and "--out /proc/multiamc/run" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_a_bad_scenario_field_names_the_file_and_field(tmp_path):
+    result = _run("--theta", "7", "--out", str(tmp_path / "run"))
+    assert result.returncode == 2 and "scenario.theta" in result.stderr and "two_cart.yaml" in result.stderr
+    assert not (tmp_path / "run").exists()

@@ -1,0 +1,59 @@
+"""The two-cart outputs pinned to the last printed digit.
+
+The expected files under ``expected/`` were written by the scalar-θ
+implementation before the core was generalised to θ ∈ R^p (issue 12):
+``verify_bank.py`` on the three shipped two-cart files with and without a
+1-sample delay (and the delayed proposal), and ``monte_carlo.py`` on the
+default and the robust configuration (text and JSON rows). Only the wall time
+and the machine name are left out of the comparison.
+"""
+import importlib.util
+import json
+import pathlib
+import re
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+EXPECTED = pathlib.Path(__file__).resolve().parent / "expected"
+
+
+def _script(name):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _masked(text: str) -> str:
+    return re.sub(r"seed (\d+), [0-9.]+ s wall", r"seed \1, <wall> s wall", text)
+
+
+@pytest.mark.parametrize("name, delay", [(c, d) for c in ("two_cart", "two_cart_robust", "paper_as_printed")
+                                         for d in (0, 1)])
+def test_verify_bank_output_unchanged(name, delay, capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    status = _script("verify_bank").main([f"config/{name}.yaml", "--delay", str(delay)])
+    expected = (EXPECTED / f"verify_{name}_delay{delay}.txt").read_text()
+    assert capsys.readouterr().out == expected
+    assert status == (0 if "\nPASS" in expected else 1)
+
+
+def test_verify_bank_proposal_unchanged(capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    _script("verify_bank").main(["config/two_cart.yaml", "--delay", "1", "--propose"])
+    assert capsys.readouterr().out == (EXPECTED / "verify_two_cart_delay1_propose.txt").read_text()
+
+
+@pytest.mark.parametrize("name", ["two_cart", "two_cart_robust"])
+def test_monte_carlo_tables_unchanged(name, capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "rows.json"
+    assert _script("monte_carlo").main(["--config", f"config/{name}.yaml", "--no-progress", "--json", str(out)]) == 0
+    assert _masked(capsys.readouterr().out) == _masked((EXPECTED / f"mc_{name}.txt").read_text())
+    got, want = json.loads(out.read_text()), json.loads((EXPECTED / f"mc_{name}.json").read_text())
+    for document in (got, want):
+        document.pop("wall_s"), document.pop("machine")
+    assert got == want

@@ -27,6 +27,37 @@ def load_config_or_exit(path, overrides=None):
         fail(str(exc))
 
 
+def theta_text(theta, digits: int = 4) -> str:
+    """θ as text: ``0.05`` for one parameter, ``(0.8, 1.2)`` for several."""
+    import numpy as np
+    values = [float(v) for v in np.atleast_1d(theta)]
+    if len(values) == 1:
+        return f"{values[0]:.{digits}g}"
+    return "(" + ", ".join(f"{v:.{digits}g}" for v in values) + ")"
+
+
+def parse_points(text: str, count: int, what: str) -> list:
+    """θ* points from the command line, in the order of the config's parameters.
+
+    For one parameter: comma-separated numbers, one point each (``0.05,0.1``).
+    For p ≥ 2: points separated by ``;``, components by ``,`` (``0.8,1.2;1.5,0.7``).
+    Returns floats (p = 1) or lists of p floats.
+    """
+    try:
+        if count == 1:
+            values = [float(v) for v in text.replace(";", ",").split(",") if v.strip()]
+        else:
+            values = [[float(v) for v in point.split(",")] for point in text.split(";") if point.strip()]
+    except ValueError:
+        fail(f"{what}: expected numbers, got {text!r}")
+    if not values:
+        fail(f"{what}: expected at least one θ*")
+    bad = [v for v in values if count > 1 and len(v) != count]
+    if bad:
+        fail(f"{what}: each θ* needs {count} comma-separated components (the config's parameters), got {bad[0]}")
+    return values
+
+
 def require_verified_bank(config, accept: bool, delay: int = 0):
     """Refuse a bank that fails SPEC §1.6 unless the file or the flag accepts it."""
     from multiamc_core.verification import verify_bank
@@ -37,7 +68,8 @@ def require_verified_bank(config, accept: bool, delay: int = 0):
     reasons = ", ".join(filter(None, [
         f"candidates {' '.join(failing)} fail their checks" if failing else "",
         "the subsets do not cover Ω" if not report.covers else "",
-        f"assumption C2 fails (max|root| {report.c2_worst_root:.4f} at θ = {report.c2_worst_theta:.4g})" if not report.c2_holds else "",
+        f"assumption C2 fails (max|root| {report.c2_worst_root:.4f} at θ = {theta_text(report.c2_worst_theta)})"
+        if not report.c2_holds else "",
     ]))
     if accept or config.accept_failed_checks:
         print(f"warning: {config.source}: the bank fails verification ({reasons}); running it anyway",

@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
-"""Check a configuration's controller bank (SPEC §1.6).
+"""Check a configuration's controller bank.
 
 Prints each candidate's stability interval Θ_i (beside the printed one when
 the file has it), whether Ω_i ⊂ Θ_i, the cover of Ω, assumption C2 (the
 blended loop is Schur on Ω) with its worst root, and Schur-ness of each R_i.
 Exit status 0 when every check holds, 1 otherwise.
+
+For p ≥ 2 parameters the checks run on the file's grid (verification.grid_points
+per coordinate) over Ω and over each box Ω_i (vertices included): each Θ_i is
+reported as the fraction of Ω's grid and of Ω_i's grid it stabilises, with the
+worst max|root| on Ω_i and where; C2 on Ω's grid with its worst point.
 
 With --propose it also proposes subsets Ω_i that lie inside the stability
 intervals Θ_i computed with the --delay, and still cover Ω. Rule (log scale):
@@ -14,12 +19,14 @@ of the neighbours' shrunk common stretch, centred on its geometric centre;
 Ω_1 starts at min Ω and Ω_N ends at max Ω. With --margin the given m is used,
 otherwise the smallest m of 0.05, 0.10, ..., 0.30 whose subsets pass every check
 (with the delay and without). The exit status is then that of the proposal.
+--propose is 1-D only (p = 1).
 """
 from __future__ import annotations
 
 import argparse
 
 import _cli
+import numpy as np
 
 
 def _interval_text(intervals) -> str:
@@ -50,9 +57,13 @@ def main(argv=None) -> int:
     if args.overlap is not None and not 0 < args.overlap <= 1:
         _cli.fail("--overlap must be in (0, 1]")
     config = _cli.load_config_or_exit(args.config)
+    if config.parameter_count > 1:
+        if args.propose:
+            _cli.fail(f"--propose is 1-D only (p = 1); {config.source} has p = {config.parameter_count} parameters")
+        return _verify_boxes(config, args.delay)
     from multiamc_core.verification import GRID_STEP, verify_bank
     report = verify_bank(config, delay=args.delay, grid_max=args.grid_max)
-    omega = config.plant.omega
+    omega = (float(config.family.lower[0]), float(config.family.upper[0]))
     print(f"Bank check: {config.source} ({config.bank_design}, {config.bank.size} candidates, "
           f"input delay {args.delay} samples, θ grid step {GRID_STEP})")
     print(f"{'':4} {'Θ_i (stable θ)':<28} {'printed Θ_i':<16} {'Ω_i':<16} {'Ω_i⊂Θ_i':<8} max|root R_i|")
@@ -93,6 +104,50 @@ def main(argv=None) -> int:
         print("PASS")
     if args.propose:
         return _propose(config, args)
+    return 1 if failures else 0
+
+
+def _verify_boxes(config, delay: int) -> int:
+    """The p ≥ 2 report: Θ_i as fractions of grids, worst points, cover, C2, Schur R_i."""
+    from multiamc_core.family import format_box, format_point
+    from multiamc_core.verification import verify_bank
+    report = verify_bank(config, delay=delay)
+    family = config.family
+    grid = " × ".join(str(v) for v in report.grid_points)
+    print(f"Bank check: {config.source} ({config.bank_design}, {config.bank.size} candidates, "
+          f"input delay {delay} samples, grid {grid} over Ω and over each Ω_i)")
+    print("Parameters: " + ", ".join(f"θ_{j + 1} = {name} ({unit})"
+                                     for j, (name, unit) in enumerate(zip(family.names, family.units))))
+    print(f"{'':4} {'Θ_i: of Ω':>9} {'of Ω_i':>7}  {'worst max|root| on Ω_i at θ':<30} {'Ω_i':<28} "
+          f"{'Ω_i⊂Θ_i':<8} max|root R_i|")
+    for c in report.candidates:
+        worst = f"{c.worst_root:.4f} at {format_point(c.worst_theta)}"
+        print(f"C{c.index + 1:<3} {100 * c.omega_fraction:>8.1f}% {100 * c.subset_fraction:>6.1f}%  {worst:<30} "
+              f"{format_box(*c.subset):<28} {'yes' if c.subset_inside else 'NO':<8} "
+              f"{c.r_max_root:.3f} {'(Schur)' if c.r_schur else '(NOT Schur)'}")
+    best = max(report.candidates, key=lambda c: c.omega_fraction)
+    print(f"Cover of Ω = {format_box(family.lower, family.upper)} by the Ω_i: "
+          + ("yes" if report.covers else f"NO (θ = {format_point(report.uncovered)} is in none)"))
+    print(f"One candidate for all of Ω: {'yes' if report.single_candidate_suffices else 'no'} "
+          f"(best: C{best.index + 1}, {100 * best.omega_fraction:.1f}% of Ω's grid)")
+    where = f"at θ = {format_point(report.c2_worst_theta)}"
+    if report.c2_holds:
+        print(f"Assumption C2 (blended loop Schur for every θ in Ω): holds; worst max|root| = "
+              f"{report.c2_worst_root:.4f} {where}")
+    else:
+        print(f"Assumption C2 (blended loop Schur for every θ in Ω): FAILS on {len(report.c2_failures)} of "
+              f"{int(np.prod(report.grid_points))} grid points; worst max|root| = {report.c2_worst_root:.4f} {where}")
+    failures = [f"C{c.index + 1}: " + ", ".join(filter(None, [
+        f"Ω_{c.index + 1} ⊄ Θ_{c.index + 1} ({100 * (1 - c.subset_fraction):.1f}% of its grid unstable, worst "
+        f"{c.worst_root:.4f} at {format_point(c.worst_theta)})" if not c.subset_inside else "",
+        f"R_{c.index + 1} not Schur" if not c.r_schur else ""])) for c in report.candidates if not c.ok]
+    if not report.covers:
+        failures.append("the subsets do not cover Ω")
+    if not report.c2_holds:
+        failures.append(f"assumption C2 fails (worst θ = {format_point(report.c2_worst_theta)})")
+    print("FAIL" if failures else "PASS")
+    for f in failures:
+        print(f"  {f}")
     return 1 if failures else 0
 
 

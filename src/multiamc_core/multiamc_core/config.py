@@ -18,13 +18,15 @@ import yaml
 
 from .design import ControllerBank, design_bank
 from .estimators import EstimatorSettings
-from .family import TwoCart
-from .polynomials import max_root_modulus, power_of_linear
+from .family import AffinePlantFamily, AffineTransferFunction, TwoCart, TwoCartMass, format_box, format_point
+from .polynomials import max_root_modulus, pad_left, power_of_linear
 from .switching import DEFAULT_FORGETTING, DEFAULT_WARMUP, SIGNALS
 
 SCHEMES = ("multi-amc", "amc", "appc")
 SECTIONS = ("/**", "plant", "supervisor", "controller")
 CASES = ("ideal", "noisy")
+PLANT_MODELS = ("two_cart", "two_cart_mass", "affine_tf")
+DEFAULT_GRID_POINTS = 41  # per coordinate, the p ≥ 2 verification grid over Ω and each Ω_i
 
 
 class ConfigError(ValueError):
@@ -47,11 +49,17 @@ class CaseConfig:
 
 @dataclass(frozen=True)
 class Config:
-    """A validated scenario. Indices here are 0-based (the file's are 1-based)."""
+    """A validated scenario. Indices here are 0-based (the file's are 1-based).
+
+    Parameter points are arrays with the p parameters on the last axis:
+    ``lower``/``upper``/``initial_estimates`` (N, p), ``amc_initial_estimate``
+    and ``appc_target_theta`` (p,). ``theta`` (θ* of the scenario) is a float
+    for p = 1 and an ndarray (p,) for p ≥ 2; :attr:`theta_vector` is always (p,).
+    """
 
     source: str
     sample_time: float
-    plant: TwoCart
+    plant: TwoCart | TwoCartMass | AffineTransferFunction
     lower: np.ndarray
     upper: np.ndarray
     bank: ControllerBank
@@ -62,15 +70,15 @@ class Config:
     hysteresis: float
     initial_index: int
     initial_estimates: np.ndarray
-    amc_initial_estimate: float
+    amc_initial_estimate: np.ndarray
     appc_target_candidate: int
-    appc_target_theta: float
+    appc_target_theta: np.ndarray
     reference_low: float
     reference_high: float
     reference_period: float
     cases: dict[str, CaseConfig]
     scheme: str
-    theta: float
+    theta: float | np.ndarray
     case: str
     seed: int
     duration: float
@@ -78,6 +86,8 @@ class Config:
     raw: dict = field(repr=False, compare=False, default_factory=dict)
     switching_warmup: int = DEFAULT_WARMUP  # W of the signal max_average_warmup (samples)
     switching_forgetting: float = DEFAULT_FORGETTING  # λ of the signal forgetting
+    grid_points: tuple[int, ...] = ()  # p ≥ 2: verification grid points per coordinate (p = 1: 0.001 steps)
+    monte_carlo_thetas: np.ndarray | None = None  # (K, p): the file's default θ* grid, if it names one
 
     @property
     def steps(self) -> int:
@@ -85,8 +95,32 @@ class Config:
         return int(round(self.duration / self.sample_time))
 
     @property
-    def family(self):
+    def family(self) -> AffinePlantFamily:
         return self.plant.family()
+
+    @property
+    def parameter_count(self) -> int:
+        """Number p of unknown parameters."""
+        return self.lower.shape[1]
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return self.family.names
+
+    @property
+    def parameter_units(self) -> tuple[str, ...]:
+        return self.family.units
+
+    @property
+    def theta_vector(self) -> np.ndarray:
+        """θ* of the scenario, shape (p,)."""
+        return np.atleast_1d(np.asarray(self.theta, dtype=float))
+
+    def points(self, thetas) -> np.ndarray:
+        """Parameter points of a batch as (B, p); for p = 1 a flat list of B numbers is accepted."""
+        thetas = np.asarray(thetas, dtype=float)
+        p = self.parameter_count
+        return thetas.reshape(-1, 1) if p == 1 and thetas.ndim <= 1 else thetas.reshape(-1, p)
 
 
 class _Reader:
@@ -143,6 +177,30 @@ class _Reader:
         if length is not None and len(value) != length:
             self.fail(name, f"must have {length} entries, got {len(value)}")
         return np.asarray(value, dtype=float)
+
+    def points(self, section, name, p: int, count=None, default=..., prefix: str = "c") -> np.ndarray:
+        """Points of R^p, shape (count, p): for p = 1 a list of numbers, for p ≥ 2 a mapping
+        ``<prefix>1..<prefix>K`` of p-vectors (ROS 2 parameter files allow no nested lists)."""
+        if p == 1:
+            return self.vector(section, name, default, length=count)[:, None]
+        table = self.get(section, name, default)
+        size = len(table) if isinstance(table, Mapping) else 0
+        expected = {f"{prefix}{i + 1}" for i in range(size if count is None else count)}
+        if not isinstance(table, Mapping) or not table or set(table) != expected:
+            want = f"{prefix}1..{prefix}{count}" if count is not None else f"{prefix}1..{prefix}K"
+            self.fail(name, f"must map {want} to lists of p = {p} numbers (one per point), got {table!r}")
+        return np.array([self.vector(section, f"{name}.{prefix}{i + 1}", length=p) for i in range(len(expected))])
+
+    def point(self, section, name, p: int, lower, upper, default=...) -> np.ndarray:
+        """One point of the box [lower, upper] ⊂ R^p: a number for p = 1, a list of p numbers otherwise."""
+        if p == 1:
+            omega = [float(lower[0]), float(upper[0])]
+            return np.array([self.number(section, name, default, rule=f"inside Ω = {omega}",
+                                         check=lambda v: omega[0] <= v <= omega[1])])
+        value = self.vector(section, name, default, length=p)
+        if np.any(value < lower) or np.any(value > upper):
+            self.fail(name, f"must be inside Ω = {format_box(lower, upper)}, got {value.tolist()}")
+        return value
 
     def unused(self) -> list[str]:
         names = []
@@ -234,37 +292,26 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
     g = "/**"
     positive = dict(rule="> 0", check=lambda v: v > 0)
     ts = r.number(g, "sample_time", **positive)
-    mass = r.number(g, "plant_model.mass", **positive)
-    friction = r.number(g, "plant_model.friction", rule=">= 0", check=lambda v: v >= 0)
-    omega = r.vector(g, "plant_model.omega", length=2)
-    if not 0 < omega[0] < omega[1]:
-        r.fail("plant_model.omega", f"must be [L, U] with 0 < L < U, got {omega.tolist()}")
-    plant = TwoCart(mass, friction, ts, (float(omega[0]), float(omega[1])))
+    plant = _read_plant_model(r, g, ts)
     family = plant.family()
+    p = family.parameter_count
+    box_low, box_high = family.lower, family.upper
+    omega_text = format_box(box_low, box_high)
 
-    lower = r.vector(g, "subsets.lower")
-    upper = r.vector(g, "subsets.upper", length=len(lower))
+    lower = r.points(g, "subsets.lower", p)
+    upper = r.points(g, "subsets.upper", p, count=len(lower))
     n = len(lower)
-    for i in range(n):
-        if not lower[i] < upper[i]:
-            r.fail("subsets", f"subset {i + 1}: L < U is violated ([{lower[i]}, {upper[i]}])")
-        if lower[i] < omega[0] or upper[i] > omega[1]:
-            r.fail("subsets", f"subset {i + 1} [{lower[i]}, {upper[i]}] is not inside Ω = {omega.tolist()}")
-    order = np.argsort(lower)
-    reach = omega[0]
-    for i in order:
-        if lower[i] > reach:
-            r.fail("subsets", f"the subsets do not cover Ω: gap between {reach} and {lower[i]}")
-        reach = max(reach, upper[i])
-    if reach < omega[1]:
-        r.fail("subsets", f"the subsets do not cover Ω: gap between {reach} and {omega[1]}")
+    if p == 1:
+        _check_intervals(r, lower[:, 0], upper[:, 0], box_low[0], box_high[0])
+    else:
+        _check_boxes(r, lower, upper, box_low, box_high)
 
     design = r.choice(g, "bank.design", ("pole_placement", "coefficients"))
     if design == "pole_placement":
-        nominal = r.vector(g, "bank.nominal", length=n)
+        nominal = r.points(g, "bank.nominal", p, count=n)
         for i, th in enumerate(nominal):
-            if not omega[0] <= th <= omega[1]:
-                r.fail("bank.nominal", f"candidate {i + 1}: nominal θ = {th} is outside Ω")
+            if np.any(th < box_low) or np.any(th > box_high):
+                r.fail("bank.nominal", f"candidate {i + 1}: nominal θ = {th[0] if p == 1 else th.tolist()} is outside Ω")
         pole = r.number(g, "bank.pole", rule="inside the unit circle (|pole| < 1)", check=lambda v: abs(v) < 1)
         bank = design_bank(family, nominal, pole)
     else:
@@ -287,21 +334,41 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
 
     cases = {}
     for name in CASES:
-        p = f"cases.{name}."
+        c = f"cases.{name}."
         cases[name] = CaseConfig(
-            noise_variance=r.number(g, p + "noise_variance", rule=">= 0", check=lambda v: v >= 0),
-            noise_clip_sigma=r.number(g, p + "noise_clip_sigma", **positive),
-            input_delay=r.integer(g, p + "input_delay", rule="a whole number of samples >= 0", check=lambda v: v >= 0),
-            signal=r.choice(g, p + "signal", SIGNALS),
+            noise_variance=r.number(g, c + "noise_variance", rule=">= 0", check=lambda v: v >= 0),
+            noise_clip_sigma=r.number(g, c + "noise_clip_sigma", **positive),
+            input_delay=r.integer(g, c + "input_delay", rule="a whole number of samples >= 0", check=lambda v: v >= 0),
+            signal=r.choice(g, c + "signal", SIGNALS),
         )
 
     scheme = r.choice(g, "scenario.scheme", SCHEMES)
-    theta = r.number(g, "scenario.theta", rule=f"inside Ω = {omega.tolist()}",
-                     check=lambda v: omega[0] <= v <= omega[1])
+    theta = r.point(g, "scenario.theta", p, box_low, box_high)
+    _check_physical(r, plant, "scenario.theta", theta[None])
     case = r.choice(g, "scenario.case", CASES)
     seed = r.integer(g, "scenario.seed", rule=">= 0", check=lambda v: v >= 0)
     duration = r.number(g, "scenario.duration", rule="at least one sample", check=lambda v: v >= ts)
-    state_range = r.number("plant", "initial_state_range", rule=">= 0", check=lambda v: v >= 0)
+    if isinstance(plant, AffineTransferFunction):
+        state_range = 0.0  # no physical state: the plant starts at rest
+    else:
+        state_range = r.number("plant", "initial_state_range", rule=">= 0", check=lambda v: v >= 0)
+    grid_points = ()
+    if r.get(g, "verification", None) is not None:
+        if p == 1:
+            r.fail("verification.grid_points", "only for p >= 2 parameters (p = 1 is checked on a 0.001 grid)")
+        points = r.vector(g, "verification.grid_points", length=p)
+        if np.any(points < 2) or np.any(points != np.round(points)):
+            r.fail("verification.grid_points", f"must be whole numbers >= 2, got {points.tolist()}")
+        grid_points = tuple(int(v) for v in points)
+    elif p > 1:
+        grid_points = (DEFAULT_GRID_POINTS,) * p
+    mc_thetas = None
+    if r.get(g, "monte_carlo", None) is not None:
+        mc_thetas = r.points(g, "monte_carlo.thetas", p, prefix="t")
+        for k, th in enumerate(mc_thetas):
+            if np.any(th < box_low) or np.any(th > box_high):
+                r.fail("monte_carlo.thetas", f"θ* {k + 1} = {th.tolist()} is outside Ω = {omega_text}")
+        _check_physical(r, plant, "monte_carlo.thetas", mc_thetas)
 
     s = "supervisor"
     gain = r.number(s, "estimator.gain", **positive)
@@ -319,15 +386,19 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
                        check=lambda v: v >= 0)
     forgetting = r.number(s, "switching.forgetting", DEFAULT_FORGETTING, rule="in (0, 1]",
                           check=lambda v: 0 < v <= 1)
-    initial = r.vector(s, "multi_amc.initial_estimates", None, length=n) if r.get(s, "multi_amc.initial_estimates", None) is not None else (lower + upper) / 2
+    if r.get(s, "multi_amc.initial_estimates", None) is not None:
+        initial = r.points(s, "multi_amc.initial_estimates", p, count=n)
+    else:
+        initial = (lower + upper) / 2
     for i, th in enumerate(initial):
-        if not lower[i] <= th <= upper[i]:
-            r.fail("multi_amc.initial_estimates", f"estimate {i + 1} = {th} is outside its subset [{lower[i]}, {upper[i]}]")
-    amc_initial = r.number(s, "amc.initial_estimate", rule=f"inside Ω = {omega.tolist()}", check=lambda v: omega[0] <= v <= omega[1])
+        if np.any(th < lower[i]) or np.any(th > upper[i]):
+            shown = (th[0], f"[{lower[i, 0]}, {upper[i, 0]}]") if p == 1 else (th.tolist(), format_box(lower[i], upper[i]))
+            r.fail("multi_amc.initial_estimates", f"estimate {i + 1} = {shown[0]} is outside its subset {shown[1]}")
+    amc_initial = r.point(s, "amc.initial_estimate", p, box_low, box_high)
 
     c = "controller"
     target_candidate = r.integer(c, "appc.target_candidate", rule=f"a candidate index in 1..{n}", check=lambda v: 1 <= v <= n)
-    target_theta = r.number(c, "appc.target_theta", rule=f"inside Ω = {omega.tolist()}", check=lambda v: omega[0] <= v <= omega[1])
+    target_theta = r.point(c, "appc.target_theta", p, box_low, box_high)
 
     extra = r.unused()
     if extra:
@@ -342,9 +413,159 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
         hysteresis=hysteresis, initial_index=initial_index - 1, initial_estimates=initial,
         amc_initial_estimate=amc_initial, appc_target_candidate=target_candidate - 1, appc_target_theta=target_theta,
         reference_low=ref_low, reference_high=ref_high, reference_period=period, cases=cases,
-        scheme=scheme, theta=theta, case=case, seed=seed, duration=duration, initial_state_range=state_range,
-        raw=raw, switching_warmup=warmup, switching_forgetting=forgetting,
+        scheme=scheme, theta=float(theta[0]) if p == 1 else theta, case=case, seed=seed, duration=duration,
+        initial_state_range=state_range, raw=raw, switching_warmup=warmup, switching_forgetting=forgetting,
+        grid_points=grid_points, monte_carlo_thetas=mc_thetas,
     )
+
+
+def _read_plant_model(r: _Reader, g: str, ts: float):
+    """The plant model: the physical two carts (p = 1 or 2) or a generic θ-affine transfer function."""
+    model = r.choice(g, "plant_model.model", PLANT_MODELS, "two_cart")
+    positive = dict(rule="> 0", check=lambda v: v > 0)
+    if model == "two_cart":
+        mass = r.number(g, "plant_model.mass", **positive)
+        friction = r.number(g, "plant_model.friction", rule=">= 0", check=lambda v: v >= 0)
+        omega = r.vector(g, "plant_model.omega", length=2)
+        if not 0 < omega[0] < omega[1]:
+            r.fail("plant_model.omega", f"must be [L, U] with 0 < L < U, got {omega.tolist()}")
+        plant = TwoCart(mass, friction, ts, (float(omega[0]), float(omega[1])))
+    elif model == "two_cart_mass":
+        mass1 = r.number(g, "plant_model.mass1", **positive)
+        ranges = {}
+        for name in ("stiffness", "mass2"):
+            value = r.vector(g, f"plant_model.{name}", length=2)
+            if not 0 < value[0] <= value[1]:
+                r.fail(f"plant_model.{name}", f"must be [low, high] with 0 < low <= high, got {value.tolist()}")
+            ranges[name] = (float(value[0]), float(value[1]))
+        low = r.vector(g, "plant_model.omega.lower", length=2)
+        high = r.vector(g, "plant_model.omega.upper", length=2)
+        plant = TwoCartMass(mass1, ts, ranges["stiffness"], ranges["mass2"], tuple(map(float, low)),
+                            tuple(map(float, high)))
+        image_low, image_high = plant.image_box()
+        for bound, name, bad in ((low, "lower", low > image_low), (high, "upper", high < image_high)):
+            if np.any(bad):
+                r.fail(f"plant_model.omega.{name}", f"Ω must contain the image of the physical ranges, "
+                       f"{format_box(image_low, image_high)}; got {name} {bound.tolist()}")
+    else:
+        plant = AffineTransferFunction(_read_affine_family(r, g))
+    _check_family(r, plant.family(), model == "affine_tf")
+    return plant
+
+
+def _read_affine_family(r: _Reader, g: str) -> AffinePlantFamily:
+    """``model: affine_tf``: names, units, coefficient rows d0..dp and n0..np, Ω = [lower, upper]."""
+    m = "plant_model."
+    names = r.get(g, m + "parameters.names")
+    if not isinstance(names, list) or not names or not all(isinstance(v, str) and v for v in names):
+        r.fail(m + "parameters.names", f"must be a non-empty list of parameter names, got {names!r}")
+    p = len(names)
+    units = r.get(g, m + "parameters.units")
+    if not isinstance(units, list) or not all(isinstance(v, str) for v in units):
+        r.fail(m + "parameters.units", f"must be a list of unit strings, got {units!r}")
+    if len(units) != p:
+        r.fail(m + "parameters.units", f"must have p = {p} entries (one per name), got {len(units)}")
+    rows = {}
+    for kind, letter in (("denominator", "d"), ("numerator", "n")):
+        table = r.get(g, m + kind)
+        expected = {f"{letter}{j}" for j in range(p + 1)}
+        if not isinstance(table, Mapping) or set(table) != expected:
+            got = sorted(table) if isinstance(table, Mapping) else table
+            r.fail(m + kind, f"must map {letter}0..{letter}{p} (p = {p} parameters) to coefficient lists, got {got!r}")
+        rows[kind] = [r.vector(g, f"{m}{kind}.{letter}{j}") for j in range(p + 1)]
+    n = max(len(v) for v in rows["denominator"]) - 1
+    if n < 1:
+        r.fail(m + "denominator", "D0 must have degree >= 1")
+    if len(rows["denominator"][0]) != n + 1:
+        r.fail(m + "denominator.d0", f"must have the full degree n = {n} of the family ({n + 1} coefficients), "
+               f"got {len(rows['denominator'][0])}")
+    for j, row in enumerate(rows["numerator"]):
+        if len(np.trim_zeros(row, "f")) > n:
+            r.fail(f"{m}numerator.n{j}", f"degree must be < n = {n} (the plant must be strictly proper), "
+                   f"got {len(np.trim_zeros(row, 'f')) - 1}")
+    lower = r.vector(g, m + "omega.lower", length=p)
+    upper = r.vector(g, m + "omega.upper", length=p)
+    if np.any(lower >= upper):
+        r.fail(m + "omega", f"needs lower < upper in every coordinate, got {lower.tolist()} and {upper.tolist()}")
+    dens = [pad_left(v, n + 1) for v in rows["denominator"]]
+    nums = [pad_left(np.trim_zeros(v, "f"), n + 1) for v in rows["numerator"]]
+    return AffinePlantFamily(dens[0], np.array(dens[1:]), nums[0], np.array(nums[1:]), lower, upper,
+                             tuple(names), tuple(units))
+
+
+def _check_family(r: _Reader, family: AffinePlantFamily, generic: bool) -> None:
+    """Lead(D0) keeps its sign on Ω (affine in θ, so its sign on a box is decided at the vertices);
+    N0(θ) is not identically zero anywhere on Ω. ``generic``: the coefficients come from the file."""
+    from scipy.optimize import linprog
+    lead = family.den_base[0] + family.vertices() @ family.den_slopes[:, 0]
+    if not (np.all(lead > 0) or np.all(lead < 0)):
+        corner = family.vertices()[np.argmin(np.abs(lead))]
+        r.fail("plant_model.denominator" if generic else "plant_model.omega",
+               f"the leading coefficient of D0(z, θ) vanishes on Ω (it is {lead.min():.4g}..{lead.max():.4g} at the "
+               f"vertices; e.g. {lead[np.argmin(np.abs(lead))]:.4g} at θ = {format_point(corner)})")
+    # N0(θ) = N_0 + Σ θ_j N_j ≡ 0  <=>  A θ = -N_0 with A = [N_1 .. N_p]: is it feasible on the box?
+    bounds = list(zip(family.lower, family.upper))
+    found = linprog(np.zeros(family.parameter_count), A_eq=family.num_slopes.T, b_eq=-family.num_base,
+                    bounds=bounds, method="highs")
+    if found.status == 0:
+        r.fail("plant_model.numerator" if generic else "plant_model.omega", f"N0(z, θ) is identically zero at θ = {format_point(found.x)} in Ω (no input reaches the output)")
+
+
+def _check_physical(r: _Reader, plant, name: str, thetas) -> None:
+    """For the two-cart mass model every θ* must be a physical (k > 0, m2 > 0)."""
+    if isinstance(plant, TwoCartMass):
+        k, _ = plant.to_physical(thetas)
+        if np.any(np.isnan(k)):
+            bad = thetas[np.flatnonzero(np.isnan(k))[0]]
+            r.fail(name, f"θ* = {bad.tolist()} is no physical plant: needs θ_1/θ_2 > m1 = {plant.mass1:g} "
+                   "(m2 = θ_1/θ_2 - m1 > 0)")
+
+
+def _check_intervals(r: _Reader, lower, upper, omega_low: float, omega_high: float) -> None:
+    """p = 1: each Ω_i = [L_i, U_i] inside Ω, and the Ω_i cover Ω."""
+    for i in range(len(lower)):
+        if not lower[i] < upper[i]:
+            r.fail("subsets", f"subset {i + 1}: L < U is violated ([{lower[i]}, {upper[i]}])")
+        if lower[i] < omega_low or upper[i] > omega_high:
+            r.fail("subsets", f"subset {i + 1} [{lower[i]}, {upper[i]}] is not inside Ω = {[omega_low, omega_high]}")
+    order = np.argsort(lower)
+    reach = omega_low
+    for i in order:
+        if lower[i] > reach:
+            r.fail("subsets", f"the subsets do not cover Ω: gap between {reach} and {lower[i]}")
+        reach = max(reach, upper[i])
+    if reach < omega_high:
+        r.fail("subsets", f"the subsets do not cover Ω: gap between {reach} and {omega_high}")
+
+
+def _check_boxes(r: _Reader, lower, upper, omega_low, omega_high) -> None:
+    """p ≥ 2: each box Ω_i inside Ω with L_i < U_i, and the Ω_i cover Ω (see :func:`uncovered_point`)."""
+    for i in range(len(lower)):
+        if np.any(lower[i] >= upper[i]):
+            r.fail("subsets", f"subset {i + 1}: L < U is violated in some coordinate "
+                   f"({lower[i].tolist()}, {upper[i].tolist()})")
+        if np.any(lower[i] < omega_low) or np.any(upper[i] > omega_high):
+            r.fail("subsets", f"subset {i + 1} {format_box(lower[i], upper[i])} is not inside "
+                   f"Ω = {format_box(omega_low, omega_high)}")
+    gap = uncovered_point(lower, upper, omega_low, omega_high)
+    if gap is not None:
+        r.fail("subsets", f"the subsets do not cover Ω: θ = {format_point(gap)} lies in none of them")
+
+
+def uncovered_point(lower, upper, omega_low, omega_high) -> np.ndarray | None:
+    """A point of the box Ω in none of the closed boxes [lower_i, upper_i], or None when they cover Ω.
+
+    Exact: the box edges split Ω into cells, each either inside a closed box or
+    with its interior outside it; the cell centres decide.
+    """
+    axes = []
+    for c in range(len(omega_low)):
+        cuts = np.concatenate([[omega_low[c], omega_high[c]], lower[:, c], upper[:, c]])
+        cuts = np.unique(cuts[(cuts >= omega_low[c]) & (cuts <= omega_high[c])])
+        axes.append((cuts[:-1] + cuts[1:]) / 2)
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(omega_low))
+    held = np.any(np.all((centres[:, None] >= lower) & (centres[:, None] <= upper), axis=-1), axis=-1)
+    return None if np.all(held) else centres[np.argmin(held)]
 
 
 def _read_coefficient_bank(r: _Reader, g: str, n: int) -> ControllerBank:

@@ -126,12 +126,11 @@ def design_bank(family: AffinePlantFamily, nominal, pole: float) -> ControllerBa
     Parameters
     ----------
     family : AffinePlantFamily
-    nominal : array_like, shape (N,)
-        Nominal parameters θ_i of the candidates.
+    nominal : array_like, shape (N, p), or (N,) for p = 1
+        Nominal parameters θ_i ∈ R^p of the candidates.
     pole : float
         The repeated closed-loop pole of every candidate (|pole| < 1).
     """
-    nominal = np.asarray(nominal, dtype=float)
     n = family.order
     target = power_of_linear(pole, 2 * n - 1)
     r, s = solve_pole_placement(family.denominator(nominal), family.numerator(nominal), target, n - 1)
@@ -139,7 +138,7 @@ def design_bank(family: AffinePlantFamily, nominal, pole: float) -> ControllerBa
 
 
 def closed_loop(family: AffinePlantFamily, theta, r, s, delay: int = 0) -> np.ndarray:
-    """Characteristic polynomial ``z^τ·D0(θ)·R + N0(θ)·S`` (batched over θ and controllers)."""
+    """Characteristic polynomial ``z^τ·D0(θ)·R + N0(θ)·S`` (batched over θ (..., p) and controllers)."""
     den = family.denominator(theta)
     if delay:
         den = np.concatenate([den, np.zeros(den.shape[:-1] + (delay,))], axis=-1)

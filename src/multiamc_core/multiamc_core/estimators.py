@@ -1,7 +1,7 @@
-"""Parametric model and projected normalised gradient estimators, eqs. (8)-(13).
+"""Parametric model and projected normalised gradient estimators, eqs. (8)-(13), for θ ∈ R^p.
 
-For the θ-affine family, ``D_K y = θ (N_U u - D_U y)``; filtered by 1/Λp:
-``ζ = D_K/Λp · y``, ``φ = (N_U u - D_U y)/Λp``, ``ζ = θ* φ`` (SPEC §1.3).
+For the θ-affine family D0(θ) y = N0(θ) u, i.e. ``D_0 y - N_0 u = Σ_j θ_j (N_j u - D_j y)``;
+filtered by 1/Λp: ``ζ = (D_0 y - N_0 u)/Λp``, ``φ_j = (N_j u - D_j y)/Λp``, ``ζ = θ*ᵀφ``.
 """
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ import numpy as np
 
 from .family import AffinePlantFamily
 from .filters import FilterBank
-from .polynomials import pad_left
 
 
 @dataclass(frozen=True)
@@ -25,7 +24,7 @@ class EstimatorSettings:
     delta0 : float
         Forgetting of the dynamic normalisation n_d, 0 < δ0 ≤ 1.
     nd_weight : float
-        Weight w of n_d in m_s² = 1 + φ² + w·n_d (printed: 1).
+        Weight w of n_d in m_s² = 1 + φᵀφ + w·n_d (printed: 1).
     filter_poly : ndarray
         Λp(z), Schur, degree n (descending powers).
     dead_zone : float
@@ -44,22 +43,30 @@ class RegressorFilters:
     """ζ(t) and φ(t) from y(t) and u(t - 1), for a batch of runs.
 
     Filters start from the true signal history (past outputs, zero past
-    inputs), so ``ζ = θ* φ`` holds exactly from t = 0 in the ideal case.
+    inputs), so ``ζ = θ*ᵀφ`` holds exactly from t = 0 in the ideal case.
+    Polynomials that are identically zero get no filter.
     """
 
     def __init__(self, family: AffinePlantFamily, filter_poly, batch: int):
-        n = family.order
+        n, p = family.order, family.parameter_count
         lam = np.asarray(filter_poly, dtype=float)
         if lam.shape[-1] != n + 1:
             raise ValueError(f"Λp must have degree {n}")
-        if pad_left(family.n_unknown, n + 1)[0] != 0:
+        numerators = np.concatenate([family.num_base[None], family.num_slopes])
+        if np.any(numerators[:, 0] != 0):
             raise ValueError("the plant family must be strictly proper")
-        # ζ = D_K/Λp y and the y-part D_U/Λp y of φ share the input y
-        self._on_y = FilterBank([pad_left(family.d_known, n + 1), pad_left(family.d_unknown, n + 1)],
-                                [lam, lam], batch)
-        # N_U/Λp is strictly proper: feed u(t - 1) through z·N_U/Λp
-        n_u = np.concatenate([pad_left(family.n_unknown, n + 1)[1:], [0.0]])
-        self._on_u = FilterBank([n_u], [lam], batch)
+        # y-filters: D_0 (→ ζ) and the non-zero D_j (→ -φ_j); u-filters: the non-zero N_0 (→ -ζ), N_j (→ φ_j)
+        dens = np.concatenate([family.den_base[None], family.den_slopes])
+        self._y_index = np.array([0] + [j for j in range(1, p + 1) if np.any(dens[j])])
+        self._u_index = np.array([j for j in range(p + 1) if np.any(numerators[j])])
+        self._on_y = FilterBank(dens[self._y_index], np.broadcast_to(lam, (self._y_index.size, n + 1)), batch)
+        # N_j/Λp is strictly proper: feed u(t - 1) through z·N_j/Λp
+        shifted = np.concatenate([numerators[self._u_index, 1:], np.zeros((self._u_index.size, 1))], axis=-1)
+        self._on_u = FilterBank(shifted, np.broadcast_to(lam, (self._u_index.size, n + 1)), batch)
+        self._phi = np.zeros((batch, p))
+        self._u_base = bool(self._u_index.size) and self._u_index[0] == 0
+        self._u_slopes = self._u_index[self._u_index > 0] - 1
+        self._y_slopes = self._y_index[1:] - 1
 
     def reset(self, past_outputs, past_inputs=None) -> None:
         """Start from the signal history, newest first: y(t-1), y(t-2), ... and u(t-1), u(t-2), ...
@@ -72,17 +79,25 @@ class RegressorFilters:
         self._on_u.reset(None if past_inputs is None else np.asarray(past_inputs, dtype=float)[:, 1:])
 
     def step(self, y, u_prev) -> tuple[np.ndarray, np.ndarray]:
-        """(ζ(t), φ(t)) from y(t) and u(t - 1), each shape (B,)."""
+        """(ζ(t), φ(t)) from y(t) and u(t - 1), each (B,); ζ has shape (B,), φ (B, p)."""
         on_y = self._on_y.step(y)
-        phi = self._on_u.step(u_prev)[:, 0] - on_y[:, 1]
-        return on_y[:, 0], phi
+        on_u = self._on_u.step(u_prev) if self._u_index.size else None
+        phi = self._phi.copy()
+        if self._u_slopes.size:
+            phi[:, self._u_slopes] += on_u[:, int(self._u_base):]
+        phi[:, self._y_slopes] -= on_y[:, 1:]
+        zeta = on_y[:, 0] - on_u[:, 0] if self._u_base else on_y[:, 0]
+        return zeta, phi
 
 
 class GradientEstimators:
-    """N projected normalised gradient estimators sharing one regressor, eqs. (8)-(11).
+    """N projected normalised gradient estimators sharing one regressor, eqs. (8)-(11), θ_i ∈ R^p.
 
-    ``ε_i = (ζ - θ_i φ)/m_s²``, ``θ_i ← Pr_[L_i, U_i](θ_i + Γ ε_i φ)``,
-    ``m_s² = 1 + φ² + w·n_d``, ``n_d(t) = δ0 n_d(t-1) + u(t-1)² + y(t-1)²``, n_d(0) = 0.
+    ``ε_i = (ζ - θ_iᵀφ)/m_s²``, ``θ_i ← Pr_Ω_i(θ_i + Γ ε_i φ)``,
+    ``m_s² = 1 + φᵀφ + w·n_d``, ``n_d(t) = δ0 n_d(t-1) + u(t-1)² + y(t-1)²``, n_d(0) = 0.
+    Γ = γI, and Ω_i = [L_i, U_i] is a box: the projection in the Γ⁻¹-weighted
+    norm onto a box is then the coordinate-wise clip to [L_i, U_i] (the
+    weighted distance is a sum of independent coordinate terms).
     The first update is at t = 1 (θ_i(0) is the initial estimate). With a dead
     zone g0 > 0 (Remark 2) the update is switched off where |ε_i m_s| ≤ g0:
     ``θ_i ← Pr(θ_i + Γ ε_i φ)`` if |ε_i m_s| > g0, else θ_i is kept. The
@@ -92,21 +107,22 @@ class GradientEstimators:
     ----------
     family : AffinePlantFamily
     settings : EstimatorSettings
-    lower, upper : array_like, shape (N,)
-        Projection interval of each estimator.
-    initial : array_like, shape (N,)
-        θ_i(0), inside [L_i, U_i].
+    lower, upper : array_like, shape (N, p)
+        Projection box Ω_i of each estimator.
+    initial : array_like, shape (N, p)
+        θ_i(0), inside Ω_i.
     batch : int
         Number of runs B.
     """
 
     def __init__(self, family, settings: EstimatorSettings, lower, upper, initial, batch: int):
         self.settings = settings
-        self.lower = np.asarray(lower, dtype=float)
-        self.upper = np.asarray(upper, dtype=float)
-        self._initial = np.asarray(initial, dtype=float)
+        p = family.parameter_count
+        self.lower = np.asarray(lower, dtype=float).reshape(-1, p)
+        self.upper = np.asarray(upper, dtype=float).reshape(-1, p)
+        self._initial = np.asarray(initial, dtype=float).reshape(-1, p)
         self.regressor = RegressorFilters(family, settings.filter_poly, batch)
-        self.theta = np.broadcast_to(self._initial, (batch, self._initial.size)).copy()
+        self.theta = np.broadcast_to(self._initial, (batch,) + self._initial.shape).copy()  # (B, N, p)
         self._nd = np.zeros(batch)
         self._previous_y = np.zeros(batch)
 
@@ -118,7 +134,7 @@ class GradientEstimators:
         self.regressor.reset(past_outputs, past_inputs)
 
     def step(self, y, u_prev, update: bool = True) -> np.ndarray:
-        """Feed y(t), u(t - 1); return the weighted errors (ε_i m_s)², shape (B, N).
+        """Feed y(t), u(t - 1) (B,); return the weighted errors (ε_i m_s)², shape (B, N).
 
         With ``update=False`` (t = 0) the filters advance but the estimates keep
         their initial values and the errors are reported as 0.
@@ -127,15 +143,15 @@ class GradientEstimators:
         zeta, phi = self.regressor.step(y, u_prev)
         if not update:
             self._previous_y = np.asarray(y, dtype=float)
-            return np.zeros_like(self.theta)
+            return np.zeros(self.theta.shape[:2])
         self._nd = s.delta0 * self._nd + np.square(u_prev) + np.square(self._previous_y)
         self._previous_y = np.asarray(y, dtype=float)
-        ms2 = (1.0 + phi * phi + s.nd_weight * self._nd)[:, None]
-        phi = phi[:, None]
-        eps = (zeta[:, None] - self.theta * phi) / ms2
+        ms2 = (1.0 + (phi * phi).sum(axis=-1) + s.nd_weight * self._nd)[:, None]
+        phi = phi[:, None, :]
+        eps = (zeta[:, None] - (self.theta * phi).sum(axis=-1)) / ms2
         weighted = eps * eps * ms2
-        step = s.gain * eps * phi
+        step = s.gain * eps[..., None] * phi
         if s.dead_zone > 0:
-            step = np.where(weighted > s.dead_zone * s.dead_zone, step, 0.0)
-        self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # projection on Ω_i
+            step = np.where((weighted > s.dead_zone * s.dead_zone)[..., None], step, 0.0)
+        self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # Pr_Ω_i: clip per coordinate
         return weighted

@@ -1,7 +1,11 @@
-"""The θ-affine plant family and the two-cart benchmark (paper eq. 20).
+"""The θ-affine plant family and the physical two-cart models (the paper's eq. 20 and its two-parameter form).
 
-The plant is ``y = N0(z, θ) / D0(z, θ) · v`` with
-``D0 = D_K + θ·D_U`` and ``N0 = θ·N_U`` (scalar θ; SPEC §1.1).
+The plant is ``y = N0(z, θ) / D0(z, θ) · v`` with θ ∈ Ω ⊂ R^p, Ω a box, and
+
+    D0(z, θ) = D_0(z) + Σ_j θ_j D_j(z),   N0(z, θ) = N_0(z) + Σ_j θ_j N_j(z),   j = 1..p.
+
+The paper's form (3) is the case where θ holds the coefficients themselves; the
+two-cart benchmark is p = 1 with D_0 = D_K, D_1 = D_U, N_0 = 0, N_1 = N_U.
 """
 from __future__ import annotations
 
@@ -13,43 +17,152 @@ from scipy.linalg import expm
 from .polynomials import multiply, pad_left
 
 
+def as_points(theta, count: int) -> np.ndarray:
+    """Parameter points as an array of shape (..., p), p = ``count``.
+
+    For p = 1 the trailing axis may be left out: a scalar, a 1-D array (a batch
+    of points) or an array whose last axis is not of length 1 is read as points
+    of one parameter.
+    """
+    theta = np.asarray(theta, dtype=float)
+    if count == 1 and (theta.ndim < 2 or theta.shape[-1] != 1):
+        theta = theta[..., None]
+    if theta.shape[-1] != count:
+        raise ValueError(f"θ must have {count} component(s) on its last axis, got shape {theta.shape}")
+    return theta
+
+
+def box_grid(lower, upper, points) -> np.ndarray:
+    """Regular grid over the box [lower, upper] ⊂ R^p, ``points[c]`` per coordinate: shape (*points, p)."""
+    axes = [np.linspace(lo, hi, int(n)) for lo, hi, n in zip(lower, upper, points)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+
+def format_point(theta, digits: int = 4) -> str:
+    """A parameter point as text: ``(0.8, 1.2)``."""
+    return "(" + ", ".join(f"{v:.{digits}g}" for v in np.atleast_1d(theta)) + ")"
+
+
+def format_box(lower, upper) -> str:
+    """A box as text: ``[0.04, 3.5]`` for p = 1, ``[a, b] × [c, d]`` otherwise."""
+    if len(lower) == 1:
+        return str([float(lower[0]), float(upper[0])])
+    return " × ".join(f"[{lo:g}, {hi:g}]" for lo, hi in zip(lower, upper))
+
+
 @dataclass(frozen=True)
 class AffinePlantFamily:
-    """Plant family ``N0/D0`` affine in the unknown scalar θ.
+    """Plant family ``N0/D0`` affine in the unknown vector θ ∈ Ω = [lower, upper] ⊂ R^p.
 
     Parameters
     ----------
-    d_known, d_unknown, n_unknown : array_like
-        Coefficients of D_K (degree n), D_U and N_U (degree < n), descending powers.
-    omega : tuple of float
-        The uncertainty set Ω = [lower, upper].
+    den_base : ndarray, shape (n + 1,)
+        D_0, descending powers of z.
+    den_slopes : ndarray, shape (p, n + 1)
+        D_1..D_p, left-padded to n + 1.
+    num_base : ndarray, shape (n + 1,)
+        N_0, left-padded (strictly proper: leading entry 0).
+    num_slopes : ndarray, shape (p, n + 1)
+        N_1..N_p, left-padded.
+    lower, upper : ndarray, shape (p,)
+        The box Ω.
+    names, units : tuple of str, length p
+        Parameter names and units (for reports).
     """
 
-    d_known: np.ndarray
-    d_unknown: np.ndarray
-    n_unknown: np.ndarray
-    omega: tuple[float, float]
+    den_base: np.ndarray
+    den_slopes: np.ndarray
+    num_base: np.ndarray
+    num_slopes: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    names: tuple[str, ...]
+    units: tuple[str, ...]
 
     @property
     def order(self) -> int:
         """Degree n of D0."""
-        return len(self.d_known) - 1
+        return self.den_base.shape[-1] - 1
+
+    @property
+    def parameter_count(self) -> int:
+        """Number p of unknown parameters."""
+        return self.den_slopes.shape[0]
+
+    def _affine(self, base, slopes, theta) -> np.ndarray:
+        theta = as_points(theta, self.parameter_count)
+        out = base + theta[..., 0:1] * slopes[0]
+        for j in range(1, self.parameter_count):
+            out = out + theta[..., j:j + 1] * slopes[j]
+        return out
 
     def denominator(self, theta) -> np.ndarray:
-        """D0(z, θ) for θ of shape (...,) -> (..., n + 1)."""
-        theta = np.asarray(theta, dtype=float)[..., None]
-        n = self.order + 1
-        return pad_left(self.d_known, n) + theta * pad_left(self.d_unknown, n)
+        """D0(z, θ) for θ of shape (..., p) -> (..., n + 1)."""
+        return self._affine(self.den_base, self.den_slopes, theta)
 
     def numerator(self, theta) -> np.ndarray:
-        """N0(z, θ) for θ of shape (...,) -> (..., n + 1) (left-padded)."""
-        theta = np.asarray(theta, dtype=float)[..., None]
-        return theta * pad_left(self.n_unknown, self.order + 1)
+        """N0(z, θ) for θ of shape (..., p) -> (..., n + 1) (left-padded)."""
+        return self._affine(self.num_base, self.num_slopes, theta)
+
+    def vertices(self) -> np.ndarray:
+        """The 2^p corners of Ω, shape (2^p, p)."""
+        corners = np.stack(np.meshgrid(*zip(self.lower, self.upper), indexing="ij"), axis=-1)
+        return corners.reshape(-1, self.parameter_count)
+
+
+@dataclass(frozen=True)
+class AffineTransferFunction:
+    """A family given by its coefficients (YAML ``model: affine_tf``), with no physical state.
+
+    Initial condition rule: the plant starts at rest (zero past outputs and
+    inputs); see :meth:`past_outputs`.
+    """
+
+    plant_family: AffinePlantFamily
+
+    state_size = 0
+
+    def family(self) -> AffinePlantFamily:
+        return self.plant_family
+
+    def past_outputs(self, state, theta, count: int) -> np.ndarray:
+        """Zero history, shape (B, count): a family without a physical model starts at rest.
+
+        A generic affine family has no state whose range the user could state:
+        any random state of a canonical realisation has a scale set by the
+        realisation rather than the plant, and random past outputs imply
+        unphysical derivatives. The runs of one θ* then differ only by their noise.
+        """
+        return np.zeros((np.shape(state)[0], count))
+
+
+def two_cart_state_matrix(stiffness: float, mass1: float, mass2: float, friction: float) -> np.ndarray:
+    """Continuous-time A of the state [x1, v1, x2, v2] (free motion)."""
+    k, b = stiffness, friction
+    return np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [-k / mass1, -b / mass1, k / mass1, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [k / mass2, 0.0, -k / mass2, -b / mass2],
+    ])
+
+
+def _free_motion_past(state, matrices, sample_time: float, count: int) -> np.ndarray:
+    """y(-1..-count) = x2 of the free motion through ``state`` (B, 4) with the runs' A (B, 4, 4)."""
+    state = np.atleast_2d(np.asarray(state, dtype=float))
+    out = np.empty((state.shape[0], count))
+    for run, (x0, a) in enumerate(zip(state, matrices)):
+        backwards = expm(-a * sample_time)
+        x = x0
+        for j in range(count):
+            x = backwards @ x
+            out[run, j] = x[2]
+    return out
 
 
 @dataclass(frozen=True)
 class TwoCart:
-    """Two carts of mass M coupled by a spring of stiffness θ, friction b.
+    """Two carts of mass M coupled by a spring of unknown stiffness θ (p = 1), friction b.
 
     The input force acts on cart 1; the output is the position of cart 2 (m).
     """
@@ -59,6 +172,8 @@ class TwoCart:
     sample_time: float
     omega: tuple[float, float]
 
+    state_size = 4
+
     def family(self) -> AffinePlantFamily:
         """The Euler-discretised family of eq. (20)."""
         ts, m, b = self.sample_time, self.mass, self.friction
@@ -67,17 +182,12 @@ class TwoCart:
         d_known = multiply(multiply(z_minus_1, z_minus_1), multiply(cart, cart))
         d_unknown = 2 * ts**2 * multiply(multiply(np.array([1.0, 0.0]), z_minus_1), cart)
         n_unknown = np.array([ts**4, 0.0, 0.0, 0.0])
-        return AffinePlantFamily(d_known, d_unknown, n_unknown, self.omega)
+        return AffinePlantFamily(d_known, pad_left(d_unknown, 5)[None], np.zeros(5), pad_left(n_unknown, 5)[None],
+                                 np.array([self.omega[0]]), np.array([self.omega[1]]), ("k",), ("N/m",))
 
     def state_matrix(self, theta: float) -> np.ndarray:
         """Continuous-time A of the state [x1, v1, x2, v2] (free motion)."""
-        k, m, b = theta, self.mass, self.friction
-        return np.array([
-            [0.0, 1.0, 0.0, 0.0],
-            [-k / m, -b / m, k / m, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [k / m, 0.0, -k / m, -b / m],
-        ])
+        return two_cart_state_matrix(theta, self.mass, self.mass, self.friction)
 
     def past_outputs(self, state, theta, count: int) -> np.ndarray:
         """Outputs y(-1..-count) of the free motion that passes through ``state`` at t = 0.
@@ -86,7 +196,7 @@ class TwoCart:
         ----------
         state : array_like, shape (B, 4)
             Positions and velocities [x1, v1, x2, v2] at t = 0 (m, m/s).
-        theta : array_like, shape (B,)
+        theta : array_like, shape (B,) or (B, 1)
             True stiffness θ* of each run (N/m).
         count : int
             Number of past samples.
@@ -97,12 +207,82 @@ class TwoCart:
             ``[y(-Ts), y(-2Ts), ...]``, newest first.
         """
         state = np.atleast_2d(np.asarray(state, dtype=float))
-        theta = np.broadcast_to(np.asarray(theta, dtype=float), state.shape[:1])
-        out = np.empty((state.shape[0], count))
-        for run, (x0, k) in enumerate(zip(state, theta)):
-            backwards = expm(-self.state_matrix(k) * self.sample_time)
-            x = x0
-            for j in range(count):
-                x = backwards @ x
-                out[run, j] = x[2]
-        return out
+        theta = np.broadcast_to(as_points(theta, 1)[..., 0], state.shape[:1])
+        return _free_motion_past(state, [self.state_matrix(k) for k in theta], self.sample_time, count)
+
+
+@dataclass(frozen=True)
+class TwoCartMass:
+    """Two carts with unknown stiffness k and unknown mass m2 of cart 2 (p = 2), no friction.
+
+    With cart 1 of known mass m1, the two-cart polynomials divided by m1·m2 are
+
+        D0 = (z - 1)^4 + θ_1 Ts² z (z - 1)²,   N0 = θ_2 Ts⁴ z³,
+        θ = (k (1/m1 + 1/m2), k / (m1 m2)),
+
+    affine in θ. Back: m1 + m2 = θ_1/θ_2, k = θ_2 m1 m2. With m2 = m1 = M and
+    θ = (2k/M, k/M²) this is the p = 1 family of :class:`TwoCart` (b = 0) divided by M².
+
+    Attributes
+    ----------
+    mass1 : float
+        m1 (kg).
+    sample_time : float
+    stiffness, mass2 : tuple of float
+        Physical ranges [k_lo, k_hi] (N/m) and [m2_lo, m2_hi] (kg).
+    lower, upper : tuple of float
+        The box Ω in θ; it must contain :meth:`image_box`.
+    """
+
+    mass1: float
+    sample_time: float
+    stiffness: tuple[float, float]
+    mass2: tuple[float, float]
+    lower: tuple[float, float]
+    upper: tuple[float, float]
+
+    state_size = 4
+    names = ("k(1/m1+1/m2)", "k/(m1 m2)")
+    units = ("1/s²", "1/(kg s²)")
+
+    def to_theta(self, stiffness, mass2) -> np.ndarray:
+        """θ of physical (k, m2), shape (..., 2)."""
+        k, m2 = np.broadcast_arrays(np.asarray(stiffness, dtype=float), np.asarray(mass2, dtype=float))
+        return np.stack([k * (1 / self.mass1 + 1 / m2), k / (self.mass1 * m2)], axis=-1)
+
+    def to_physical(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """(k, m2) of θ (..., 2); NaN where θ corresponds to no positive (k, m2)."""
+        theta = as_points(theta, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m2 = theta[..., 0] / theta[..., 1] - self.mass1
+            k = theta[..., 1] * self.mass1 * m2
+        good = (m2 > 0) & (k > 0) & np.isfinite(m2)
+        return np.where(good, k, np.nan), np.where(good, m2, np.nan)
+
+    def image_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box of the image of [k_lo, k_hi] × [m2_lo, m2_hi]: both θ_j grow with k and fall with m2."""
+        return (self.to_theta(self.stiffness[0], self.mass2[1]), self.to_theta(self.stiffness[1], self.mass2[0]))
+
+    def family(self) -> AffinePlantFamily:
+        ts = self.sample_time
+        d0 = np.poly([1.0, 1.0, 1.0, 1.0])
+        d1 = ts**2 * pad_left(multiply(np.array([1.0, 0.0]), np.poly([1.0, 1.0])), 5)
+        n2 = ts**4 * np.array([0.0, 1.0, 0.0, 0.0, 0.0])
+        return AffinePlantFamily(d0, np.stack([d1, np.zeros(5)]), np.zeros(5), np.stack([np.zeros(5), n2]),
+                                 np.asarray(self.lower, dtype=float), np.asarray(self.upper, dtype=float),
+                                 self.names, self.units)
+
+    def past_outputs(self, state, theta, count: int) -> np.ndarray:
+        """y(-1..-count) of the free motion through ``state`` (B, 4) at t = 0, for the (k, m2) of θ* (B, 2).
+
+        Raises
+        ------
+        ValueError
+            When a θ* corresponds to no physical (k > 0, m2 > 0).
+        """
+        state = np.atleast_2d(np.asarray(state, dtype=float))
+        k, m2 = self.to_physical(np.broadcast_to(as_points(theta, 2), state.shape[:1] + (2,)))
+        if np.any(np.isnan(k)):
+            raise ValueError("θ* must correspond to a physical plant (θ_1/θ_2 > m1, θ_2 > 0)")
+        matrices = [two_cart_state_matrix(kk, self.mass1, mm, 0.0) for kk, mm in zip(k, m2)]
+        return _free_motion_past(state, matrices, self.sample_time, count)

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .family import AffinePlantFamily
+from .family import AffinePlantFamily, as_points
 from .filters import DirectFormFilter
 
 NOISE_BLOCK = 1024  # noise is drawn in blocks, so any run length gives the same prefix
@@ -35,12 +35,16 @@ class RunRandomness:
 
     Each run draws from its own generator seeded by ``seed`` (an int or a
     ``numpy.random.SeedSequence``), so a run is the same whether it is
-    simulated alone, in a batch or by the plant node.
+    simulated alone, in a batch or by the plant node. ``state_size`` is the
+    size of the plant model's physical state (4 for the two carts, 0 for a
+    family without a physical model); each entry is uniform in
+    [-state_range, state_range].
     """
 
-    def __init__(self, seeds, state_range: float):
+    def __init__(self, seeds, state_range: float, state_size: int = 4):
         self._rngs = [np.random.default_rng(s) for s in seeds]
-        self.initial_state = np.array([r.uniform(-state_range, state_range, 4) for r in self._rngs])
+        self.initial_state = np.array([r.uniform(-state_range, state_range, state_size) for r in self._rngs])
+        self.initial_state = self.initial_state.reshape(len(self._rngs), state_size)
         self._normal = np.empty((len(self._rngs), 0))
         self._used = 0
 
@@ -62,7 +66,7 @@ class SimulatedPlant:
     Parameters
     ----------
     family : AffinePlantFamily
-    theta : array_like, shape (B,)
+    theta : array_like, shape (B, p), or (B,) for p = 1
         True parameter θ* of each run.
     past_outputs : array_like, shape (B, n)
         y(-1..-n), newest first; past inputs are zero.
@@ -73,23 +77,24 @@ class SimulatedPlant:
 
     def __init__(self, family: AffinePlantFamily, theta, past_outputs, disturbance: Disturbance,
                  randomness: RunRandomness | None = None):
-        theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        theta = as_points(theta, family.parameter_count).reshape(-1, family.parameter_count)
         den = family.denominator(theta)
         # y(t) = (z·N0 / D0)(q) v(t - 1): shift the strictly proper numerator by one sample
-        num = np.concatenate([family.numerator(theta)[..., 1:], np.zeros(theta.shape + (1,))], axis=-1)
-        self._filter = DirectFormFilter(num, den, theta.shape)
+        runs = theta.shape[:1]
+        num = np.concatenate([family.numerator(theta)[..., 1:], np.zeros(runs + (1,))], axis=-1)
+        self._filter = DirectFormFilter(num, den, runs)
         self._filter.reset(past_inputs=None, past_outputs=past_outputs)
         self._disturbance = disturbance
         self._randomness = randomness
         self._noisy = bool(np.any(np.asarray(disturbance.variance) > 0))
         if self._noisy and randomness is None:
             raise ValueError("a noisy plant needs a RunRandomness source")
-        self._delay = np.broadcast_to(np.asarray(disturbance.delay, dtype=int), theta.shape)
-        self._runs = np.arange(theta.size)
-        self._pending_u = np.zeros(theta.shape + (int(self._delay.max(initial=0)),))
-        self._v_prev = np.zeros(theta.shape)
+        self._delay = np.broadcast_to(np.asarray(disturbance.delay, dtype=int), runs)
+        self._runs = np.arange(runs[0])
+        self._pending_u = np.zeros(runs + (int(self._delay.max(initial=0)),))
+        self._v_prev = np.zeros(runs)
         self.past_outputs = np.asarray(past_outputs, dtype=float).copy()
-        self.last_noise = np.zeros(theta.shape)
+        self.last_noise = np.zeros(runs)
 
     def measure(self) -> np.ndarray:
         """y(t), shape (B,)."""

@@ -26,18 +26,17 @@ def build_supervisor(config: Config, scheme: str, cases) -> Supervisor:
     """The supervisor of ``scheme`` for a batch whose runs have the given cases."""
     batch = len(cases)
     family = config.family
-    omega = config.plant.omega
     if scheme == "multi-amc":
         estimators = GradientEstimators(family, config.estimator, config.lower, config.upper,
                                         config.initial_estimates, batch)
         switch = HysteresisSwitch(config.initial_index, config.hysteresis, batch)
     elif scheme in ("amc", "appc"):
-        estimators = GradientEstimators(family, config.estimator, [omega[0]], [omega[1]],
-                                        [config.amc_initial_estimate], batch)
+        estimators = GradientEstimators(family, config.estimator, family.lower[None], family.upper[None],
+                                        config.amc_initial_estimate[None], batch)
         switch = None
     else:
         raise ValueError(f"unknown scheme {scheme!r}")
-    signals = PerformanceSignals(signal_kinds(config, cases), estimators.theta.shape,
+    signals = PerformanceSignals(signal_kinds(config, cases), estimators.theta.shape[:2],
                                  warmup=config.switching_warmup, forgetting=config.switching_forgetting)
     mixer = None if scheme == "appc" else Mixer(config.lower, config.upper)
     return Supervisor(estimators, signals, switch, mixer)
@@ -47,22 +46,25 @@ def appc_target(config: Config) -> np.ndarray:
     """χ = D0(θ_t)R_t + N0(θ_t)S_t: the target candidate's nominal closed loop."""
     i = config.appc_target_candidate
     bank = config.bank
-    return closed_loop(config.family, np.array(config.appc_target_theta), bank.denominators[i], bank.numerators[i])
+    return closed_loop(config.family, config.appc_target_theta[None], bank.denominators[i], bank.numerators[i])[0]
 
 
 def build_controller(config: Config, scheme: str, batch: int):
     """The controller of ``scheme``: the mixing bank, or APPC."""
     if scheme == "appc":
-        return PolePlacementController(config.family, appc_target(config), batch)
+        return PolePlacementController(config.family, appc_target(config), batch, config.grid_points or None)
     if scheme in ("multi-amc", "amc"):
         return MixingMulticontroller(config.bank, batch)
     raise ValueError(f"unknown scheme {scheme!r}")
 
 
 def initial_command(config: Config, scheme: str):
-    """The supervisor's command at step 0 (no update yet): β(θ_i0(0)), or θ̂(0) for APPC."""
+    """The supervisor's command at step 0 (no update yet): β(θ_i0(0)) as a tuple of N floats, or for APPC
+    θ̂(0): a float for p = 1, a tuple of p floats for p ≥ 2."""
     out = build_supervisor(config, scheme, [config.case]).held()
-    return float(out.theta_sigma[0]) if scheme == "appc" else tuple(out.beta[0])
+    if scheme != "appc":
+        return tuple(out.beta[0])
+    return float(out.theta_sigma[0, 0]) if config.parameter_count == 1 else tuple(out.theta_sigma[0])
 
 
 def command_of(controller, output: SupervisorOutput) -> np.ndarray:

@@ -19,6 +19,7 @@ PROGRESS_EVERY = 50  # steps between calls of the progress hook
 class Trajectories:
     """Signals of B runs over K steps (time on axis 1).
 
+    ``theta_sigma`` has shape (B, K, p); ``beta`` (B, K, N); ``sigma`` (B, K).
     ``sigma`` and ``beta`` are None for APPC, which has neither.
     """
 
@@ -49,9 +50,14 @@ class Trajectories:
 
 
 def make_plant(config: Config, thetas, cases, seeds) -> SimulatedPlant:
-    """Plants of a batch: physical random initial state, then the case's noise and delay."""
-    thetas = np.asarray(thetas, dtype=float)
-    randomness = RunRandomness(seeds, config.initial_state_range)
+    """Plants of a batch: the model's random initial state, then the case's noise and delay.
+
+    ``thetas`` is (B, p), or (B,) for p = 1. The initial state is physical for
+    the two-cart models (uniform positions and velocities, past outputs from
+    the free motion); a family without a physical model starts at rest.
+    """
+    thetas = config.points(thetas)
+    randomness = RunRandomness(seeds, config.initial_state_range, config.plant.state_size)
     past = config.plant.past_outputs(randomness.initial_state, thetas, config.family.order)
     case = [config.cases[c] for c in cases]
     disturbance = Disturbance(
@@ -76,8 +82,8 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
     ----------
     config : Config
     scheme : {'multi-amc', 'amc', 'appc'}
-    thetas : array_like (B,)
-        True stiffness θ* of each run.
+    thetas : array_like (B, p), or (B,) for p = 1
+        True parameter θ* of each run.
     cases : sequence of str (B,)
         'ideal' or 'noisy' per run.
     seeds : sequence (B,)
@@ -91,14 +97,15 @@ def simulate(config: Config, scheme: str, thetas, cases, seeds, steps: int | Non
     then on its controller sees y = 0, so it cannot disturb the other runs.
     """
     steps = config.steps if steps is None else steps
-    thetas = np.atleast_1d(np.asarray(thetas, dtype=float))
-    b = thetas.size
+    thetas = config.points(thetas)
+    b = thetas.shape[0]
     plant = make_plant(config, thetas, cases, seeds)
     loop = Scheme(config, scheme, cases)
     loop.reset(plant.past_outputs)
     y_ref = reference_signal(config, steps)
     mixing = scheme != "appc"
-    out_y, out_u, out_th = (np.empty((b, steps)) for _ in range(3))
+    out_y, out_u = np.empty((b, steps)), np.empty((b, steps))
+    out_th = np.empty((b, steps, config.parameter_count))
     out_sigma = np.empty((b, steps), dtype=int) if mixing else None
     out_beta = np.empty((b, steps, config.bank.size)) if mixing else None
     diverged = np.zeros(b, dtype=bool)

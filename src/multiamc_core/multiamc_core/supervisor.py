@@ -16,15 +16,15 @@ class SupervisorOutput:
 
     Attributes
     ----------
-    theta_sigma : ndarray (B,)
-        Selected estimate θσ(k).
+    theta_sigma : ndarray (B, p)
+        Selected estimate θσ(k) ∈ R^p.
     sigma : ndarray of int (B,)
         Selected estimator index σ(k), 0-based (always 0 with one estimator).
     beta : ndarray (B, N) or None
         Mixing weights β(θσ(k)); None without a mixer (APPC).
     performance : ndarray (B, M)
         Performance signals J_i(k) of the M estimators.
-    estimates : ndarray (B, M)
+    estimates : ndarray (B, M, p)
         All estimates θ_i(k).
     """
 
@@ -58,7 +58,7 @@ class Supervisor:
         self.mixer = mixer
         self._k = 0
         self._runs = np.arange(estimators.theta.shape[0])
-        self._performance = np.zeros_like(estimators.theta)
+        self._performance = np.zeros(estimators.theta.shape[:2])
 
     def reset(self, past_outputs, past_inputs=None) -> None:
         """Start from initial estimates on the signal history, newest first: y(t-1..), u(t-1..).

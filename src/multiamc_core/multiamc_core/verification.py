@@ -1,12 +1,19 @@
-"""Design-time checks of a bank (SPEC §1.6): stability intervals, Ω_i ⊂ Θ_i, cover, C2, Schur R_i."""
+"""Design-time checks of a bank: stability regions Θ_i, Ω_i ⊂ Θ_i, cover of Ω, assumption C2, Schur R_i.
+
+For p = 1 the checks run on a 0.001 grid of θ and report intervals; for p ≥ 2
+on a regular grid (the configuration's ``verification.grid_points`` per
+coordinate) over Ω and over each box Ω_i, vertices included, and report each
+Θ_i as the fraction of a grid it stabilises with the worst point.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Config
+from .config import Config, uncovered_point
 from .design import closed_loop
+from .family import box_grid
 from .mixer import Mixer
 from .polynomials import add, max_root_modulus, multiply
 
@@ -71,17 +78,16 @@ def blended_closed_loop(config: Config, theta, beta, active, delay: int = 0) -> 
 
     Parameters
     ----------
-    theta : array_like (G,)
+    theta : array_like (G, p), or (G,) for p = 1
     beta : array_like (G, N)
     active : sequence of int
         Candidates in the loop (those with β_i > 0 at every θ of the batch).
     """
     bank, family = config.bank, config.family
-    theta = np.asarray(theta, dtype=float)
     r_all = np.array([1.0])
     for j in active:
         r_all = multiply(r_all, bank.denominators[j])
-    blend = np.zeros(theta.shape + (1,))
+    blend = np.zeros((len(theta), 1))
     for i in active:
         term = np.asarray(beta)[:, i:i + 1] * bank.numerators[i]
         for j in active:
@@ -95,11 +101,11 @@ def blended_closed_loop(config: Config, theta, beta, active, delay: int = 0) -> 
 
 
 def blended_max_root(config: Config, theta, delay: int = 0) -> np.ndarray:
-    """Largest closed-loop root modulus with the multicontroller C(z; β(θ)), for each θ (G,)."""
-    theta = np.asarray(theta, dtype=float)
+    """Largest closed-loop root modulus with the multicontroller C(z; β(θ)), for each θ (G, p) -> (G,)."""
+    theta = config.points(theta)
     beta = Mixer(config.lower, config.upper).weights(theta)
     active = beta > ACTIVE_WEIGHT
-    worst = np.empty(theta.shape)
+    worst = np.empty(len(theta))
     for pattern in np.unique(active, axis=0):
         rows = np.all(active == pattern, axis=1)
         poly = blended_closed_loop(config, theta[rows], beta[rows], np.flatnonzero(pattern), delay)
@@ -107,24 +113,30 @@ def blended_max_root(config: Config, theta, delay: int = 0) -> np.ndarray:
     return worst
 
 
-def verify_bank(config: Config, delay: int = 0, grid_max: float = 5.0) -> BankReport:
-    """Run every check of SPEC §1.6 on the configuration's bank.
+def verify_bank(config: Config, delay: int = 0, grid_max: float = 5.0):
+    """Run every design-time check on the configuration's bank.
 
     Parameters
     ----------
     delay : int
         Input delay τ (samples) in the loop, for the robustness check.
     grid_max : float
-        Upper end of the grid on which stability intervals are searched.
+        p = 1: upper end of the grid on which stability intervals are searched.
+
+    Returns
+    -------
+    BankReport (p = 1) or BoxBankReport (p ≥ 2)
     """
+    if config.parameter_count > 1:
+        return verify_box_bank(config, delay)
     family, bank = config.family, config.bank
-    omega = config.plant.omega
+    omega = (float(family.lower[0]), float(family.upper[0]))
     grid = theta_grid(GRID_STEP, grid_max)
     candidates = []
     for i in range(bank.size):
         roots = max_root_modulus(closed_loop(family, grid, bank.denominators[i], bank.numerators[i], delay))
         stable = roots < 1
-        lo, hi = config.lower[i], config.upper[i]
+        lo, hi = config.lower[i, 0], config.upper[i, 0]
         on_subset = (grid >= lo - 1e-12) & (grid <= hi + 1e-12)
         candidates.append(CandidateReport(
             index=i, intervals=stable_stretches(grid, stable), subset=(float(lo), float(hi)),
@@ -133,14 +145,97 @@ def verify_bank(config: Config, delay: int = 0, grid_max: float = 5.0) -> BankRe
     c2_grid = theta_grid(omega[0], omega[1], GRID_STEP / 2)
     worst = blended_max_root(config, c2_grid, delay)
     k = int(np.argmax(worst))
-    order = np.argsort(config.lower)
+    lower, upper = config.lower[:, 0], config.upper[:, 0]
+    order = np.argsort(lower)
     reach, covers = omega[0], True
     for i in order:
-        covers &= config.lower[i] <= reach
-        reach = max(reach, config.upper[i])
+        covers &= lower[i] <= reach
+        reach = max(reach, upper[i])
     covers &= reach >= omega[1]
     return BankReport(candidates, bool(covers), delay, float(worst[k]), float(c2_grid[k]),
                       c2_grid[worst >= 1], grid_max)
+
+
+# --- p >= 2: boxes ---------------------------------------------------------------------------
+
+@dataclass
+class BoxCandidateReport:
+    """Checks of one candidate C_i (0-based ``index``) over boxes (p ≥ 2).
+
+    ``omega_fraction`` is the fraction of Ω's grid that C_i stabilises (its
+    stability region Θ_i within Ω); ``subset_fraction`` that of Ω_i's grid
+    (vertices included), with the worst max|root| on it and where.
+    """
+
+    index: int
+    subset: tuple[np.ndarray, np.ndarray]
+    omega_fraction: float
+    subset_fraction: float
+    worst_root: float
+    worst_theta: np.ndarray
+    r_max_root: float
+
+    @property
+    def subset_inside(self) -> bool:
+        return self.subset_fraction == 1.0
+
+    @property
+    def r_schur(self) -> bool:
+        return self.r_max_root < 1
+
+    @property
+    def ok(self) -> bool:
+        return self.subset_inside and self.r_schur
+
+
+@dataclass
+class BoxBankReport:
+    """Result of :func:`verify_box_bank`."""
+
+    candidates: list[BoxCandidateReport]
+    covers: bool
+    uncovered: np.ndarray | None  # a point of Ω in no Ω_i
+    delay: int
+    c2_worst_root: float
+    c2_worst_theta: np.ndarray
+    c2_failures: np.ndarray  # (F, p): grid points of Ω where the blended loop is not Schur
+    grid_points: tuple[int, ...]
+
+    @property
+    def c2_holds(self) -> bool:
+        return self.c2_worst_root < 1
+
+    @property
+    def single_candidate_suffices(self) -> bool:
+        """Does one candidate stabilise all of Ω's grid (then no mixing is needed)?"""
+        return any(c.omega_fraction == 1.0 for c in self.candidates)
+
+    @property
+    def ok(self) -> bool:
+        return self.covers and self.c2_holds and all(c.ok for c in self.candidates)
+
+
+def verify_box_bank(config: Config, delay: int = 0) -> BoxBankReport:
+    """The checks for p ≥ 2 on ``config.grid_points`` per coordinate over Ω and over each Ω_i."""
+    family, bank = config.family, config.bank
+    p = config.parameter_count
+    omega_grid = box_grid(family.lower, family.upper, config.grid_points).reshape(-1, p)
+    candidates = []
+    for i in range(bank.size):
+        r, s = bank.denominators[i], bank.numerators[i]
+        on_omega = max_root_modulus(closed_loop(family, omega_grid, r, s, delay))
+        subset_grid = box_grid(config.lower[i], config.upper[i], config.grid_points).reshape(-1, p)
+        on_subset = max_root_modulus(closed_loop(family, subset_grid, r, s, delay))
+        k = int(np.argmax(on_subset))
+        candidates.append(BoxCandidateReport(
+            index=i, subset=(config.lower[i], config.upper[i]), omega_fraction=float(np.mean(on_omega < 1)),
+            subset_fraction=float(np.mean(on_subset < 1)), worst_root=float(on_subset[k]),
+            worst_theta=subset_grid[k], r_max_root=float(max_root_modulus(r))))
+    worst = blended_max_root(config, omega_grid, delay)
+    k = int(np.argmax(worst))
+    gap = uncovered_point(config.lower, config.upper, family.lower, family.upper)
+    return BoxBankReport(candidates, gap is None, gap, delay, float(worst[k]), omega_grid[k],
+                         omega_grid[worst >= 1], tuple(config.grid_points))
 
 
 # --- subsets from the delayed stability intervals --------------------------------------------
@@ -224,13 +319,15 @@ def subsets_inside_intervals(intervals, omega, margin: float, overlap: float = P
 
 def propose_subsets(config: Config, delay: int, margin: float, overlap: float = PROPOSAL_OVERLAP,
                     grid_max: float = 5.0) -> SubsetProposal:
-    """Apply :func:`subsets_inside_intervals` to the bank's Θ_i with ``delay``, and verify the result."""
+    """Apply :func:`subsets_inside_intervals` to the bank's Θ_i with ``delay``, and verify the result (p = 1 only)."""
     from dataclasses import replace
-    omega = config.plant.omega
+    if config.parameter_count != 1:
+        raise ProposalError(f"proposing subsets is 1-D only (p = 1); this configuration has p = {config.parameter_count}")
+    omega = (float(config.family.lower[0]), float(config.family.upper[0]))
     delayed = verify_bank(config, delay=delay, grid_max=grid_max)
     intervals = [_main_stretch(c.intervals, omega) for c in delayed.candidates]
     lower, upper = subsets_inside_intervals(intervals, omega, margin, overlap)
-    proposed = replace(config, lower=lower, upper=upper)
+    proposed = replace(config, lower=lower[:, None], upper=upper[:, None])
     return SubsetProposal(lower, upper, delay, margin, overlap, intervals,
                           verify_bank(proposed, delay=delay, grid_max=grid_max),
                           verify_bank(proposed, delay=0, grid_max=grid_max))

@@ -68,7 +68,7 @@ def test_mixer_weights_are_admissible(config, theta):
     assert np.all(np.isfinite(beta)) and np.all(beta >= 0)
     assert beta.sum() == pytest.approx(1.0, abs=1e-12)
     clipped = min(max(theta, 0.04), 3.5)
-    outside = (clipped < config.lower) | (clipped > config.upper)
+    outside = (clipped < config.lower[:, 0]) | (clipped > config.upper[:, 0])
     assert np.all(beta[outside] == 0)
 
 

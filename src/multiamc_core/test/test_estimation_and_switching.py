@@ -15,7 +15,7 @@ def test_parametric_model_holds_from_t0_with_the_true_history(config):
     u_prev, rng = np.zeros(3), np.random.default_rng(0)
     for _ in range(200):
         zeta, phi = reg.step(plant.measure(), u_prev)
-        np.testing.assert_allclose(zeta, theta * phi, rtol=1e-8, atol=1e-11)
+        np.testing.assert_allclose(zeta, theta * phi[:, 0], rtol=1e-8, atol=1e-11)
         u_prev = rng.normal(size=3)
         plant.actuate(u_prev)
 
@@ -25,7 +25,7 @@ def test_a_history_left_out_breaks_the_model(config):
     reg = RegressorFilters(config.family, config.estimator.filter_poly, 1)
     reg.reset(np.zeros((1, 4)))
     zeta, phi = reg.step(plant.measure(), np.zeros(1))
-    assert abs(zeta[0] - 0.5 * phi[0]) > 1e-6
+    assert abs(zeta[0] - 0.5 * phi[0, 0]) > 1e-6
 
 
 @settings(max_examples=40, deadline=None)
@@ -51,7 +51,7 @@ def test_the_estimator_whose_subset_holds_theta_converges(config):
         est.step(plant.measure(), u_prev, update=k > 0)
         u_prev = 5 * rng.normal(size=1)
         plant.actuate(u_prev)
-    assert abs(est.theta[0, 3] - 0.3) < 1e-3  # Ω_4 = [0.25, 0.45] holds θ*
+    assert abs(est.theta[0, 3, 0] - 0.3) < 1e-3  # Ω_4 = [0.25, 0.45] holds θ*
 
 
 def test_performance_signals_sum_and_max_average():
@@ -107,6 +107,6 @@ def test_a_restart_mid_run_from_the_signal_history_keeps_the_model_exact(config)
     for _ in range(50):
         y = plant.measure()
         zeta, phi = reg.step(y, np.array([us[-1]]))
-        np.testing.assert_allclose(zeta, theta * phi, rtol=1e-8, atol=1e-11)
+        np.testing.assert_allclose(zeta, theta * phi[:, 0], rtol=1e-8, atol=1e-11)
         us.append(rng.normal())
         plant.actuate(np.array([us[-1]]))

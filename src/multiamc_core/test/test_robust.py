@@ -143,8 +143,8 @@ def test_delayed_proposal_for_the_default_bank(config, robust):
     proposal = propose_robust_subsets(config, delay=1)
     assert proposal.ok and proposal.margin == 0.05
     assert proposal.report.c2_worst_root < 1 and proposal.report_without_delay.c2_worst_root < 1
-    np.testing.assert_allclose(robust.lower, proposal.lower, atol=5e-5)  # the shipped file rounds to 4 digits
-    np.testing.assert_allclose(robust.upper, proposal.upper, atol=5e-5)
+    np.testing.assert_allclose(robust.lower[:, 0], proposal.lower, atol=5e-5)  # the shipped file rounds to 4 digits
+    np.testing.assert_allclose(robust.upper[:, 0], proposal.upper, atol=5e-5)
 
 
 def test_robust_configuration_passes_the_bank_check_with_and_without_the_delay(robust):

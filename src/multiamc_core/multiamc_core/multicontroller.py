@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .design import (SINGULAR_MARGIN, ControllerBank, SingularDesignError, singular_parameters,
+from .design import (SINGULAR_DET, SINGULAR_MARGIN, ControllerBank, SingularDesignError, singular_parameters,
                      solve_sylvester, sylvester_system)
 from .family import AffinePlantFamily, box_grid, format_box, format_point
 from .filters import DirectFormFilter, FilterBank

@@ -105,7 +105,7 @@ plant:
 supervisor:
   ros__parameters:
     estimator:
-      gain: 0.5                 # Γ = γ I
+      gain: [100.0, 2.0]        # diagonal of Γ (see below)
       delta0: 0.99              # δ0
       nd_weight: 0.0            # w in m_s² = 1 + φᵀφ + w n_d
       filter_pole: 0.85         # Λp = filter_gain (z - filter_pole)^4

@@ -371,7 +371,13 @@ def parse_config(text: str, source: str = "<string>", overrides: Mapping[str, An
         _check_physical(r, plant, "monte_carlo.thetas", mc_thetas)
 
     s = "supervisor"
-    gain = r.number(s, "estimator.gain", **positive)
+    if p > 1 and isinstance(r.get(s, "estimator.gain"), list):
+        gain = r.vector(s, "estimator.gain", length=p)  # the diagonal of Γ
+        if np.any(gain <= 0):
+            r.fail("estimator.gain", f"the diagonal of Γ must be > 0, got {gain.tolist()}")
+    else:
+        gain = r.number(s, "estimator.gain", rule="> 0 (for p >= 2 also a list: the diagonal of Γ)",
+                        check=lambda v: v > 0)
     delta0 = r.number(s, "estimator.delta0", rule="in (0, 1]", check=lambda v: 0 < v <= 1)
     nd_weight = r.number(s, "estimator.nd_weight", rule=">= 0", check=lambda v: v >= 0)
     filter_pole = r.number(s, "estimator.filter_pole", rule="inside the unit circle (Λp Schur)", check=lambda v: abs(v) < 1)

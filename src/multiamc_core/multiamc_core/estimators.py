@@ -19,8 +19,8 @@ class EstimatorSettings:
 
     Attributes
     ----------
-    gain : float
-        Adaptive gain Γ > 0.
+    gain : float or ndarray (p,)
+        Adaptive gain: Γ = γI (a float γ > 0) or the diagonal of Γ (p positive entries).
     delta0 : float
         Forgetting of the dynamic normalisation n_d, 0 < δ0 ≤ 1.
     nd_weight : float
@@ -32,7 +32,7 @@ class EstimatorSettings:
         only while |ε_i m_s| > g0. 0 (the default, as printed) is no dead zone.
     """
 
-    gain: float
+    gain: float | np.ndarray
     delta0: float
     nd_weight: float
     filter_poly: np.ndarray
@@ -95,9 +95,9 @@ class GradientEstimators:
 
     ``ε_i = (ζ - θ_iᵀφ)/m_s²``, ``θ_i ← Pr_Ω_i(θ_i + Γ ε_i φ)``,
     ``m_s² = 1 + φᵀφ + w·n_d``, ``n_d(t) = δ0 n_d(t-1) + u(t-1)² + y(t-1)²``, n_d(0) = 0.
-    Γ = γI, and Ω_i = [L_i, U_i] is a box: the projection in the Γ⁻¹-weighted
-    norm onto a box is then the coordinate-wise clip to [L_i, U_i] (the
-    weighted distance is a sum of independent coordinate terms).
+    Γ is γI or diagonal, and Ω_i = [L_i, U_i] is a box: the projection in the
+    Γ⁻¹-weighted norm onto a box is then the coordinate-wise clip to [L_i, U_i]
+    (the weighted distance is a sum of independent coordinate terms).
     The first update is at t = 1 (θ_i(0) is the initial estimate). With a dead
     zone g0 > 0 (Remark 2) the update is switched off where |ε_i m_s| ≤ g0:
     ``θ_i ← Pr(θ_i + Γ ε_i φ)`` if |ε_i m_s| > g0, else θ_i is kept. The

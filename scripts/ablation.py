@@ -111,7 +111,7 @@ def noise_bound(config, theta: float) -> float:
     """Bound on |ζ - θ*φ| from the clipped input noise alone: θ* ‖N_U/Λp‖₁ · clip·σ (noisy case)."""
     from scipy.signal import lfilter
     lam = np.asarray(config.estimator.filter_poly, dtype=float)
-    num = np.trim_zeros(np.asarray(config.family.n_unknown, dtype=float), "f")
+    num = np.trim_zeros(np.asarray(config.family.num_slopes[0], dtype=float), "f")
     num = np.concatenate([np.zeros(len(lam) - len(num)), num])  # N_U/Λp, both in descending powers
     impulse = np.zeros(4000)
     impulse[0] = 1.0

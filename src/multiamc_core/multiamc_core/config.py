@@ -502,19 +502,37 @@ def _read_affine_family(r: _Reader, g: str) -> AffinePlantFamily:
 def _check_family(r: _Reader, family: AffinePlantFamily, generic: bool) -> None:
     """Lead(D0) keeps its sign on Ω (affine in θ, so its sign on a box is decided at the vertices);
     N0(θ) is not identically zero anywhere on Ω. ``generic``: the coefficients come from the file."""
-    from scipy.optimize import linprog
     lead = family.den_base[0] + family.vertices() @ family.den_slopes[:, 0]
     if not (np.all(lead > 0) or np.all(lead < 0)):
         corner = family.vertices()[np.argmin(np.abs(lead))]
         r.fail("plant_model.denominator" if generic else "plant_model.omega",
                f"the leading coefficient of D0(z, θ) vanishes on Ω (it is {lead.min():.4g}..{lead.max():.4g} at the "
                f"vertices; e.g. {lead[np.argmin(np.abs(lead))]:.4g} at θ = {format_point(corner)})")
-    # N0(θ) = N_0 + Σ θ_j N_j ≡ 0  <=>  A θ = -N_0 with A = [N_1 .. N_p]: is it feasible on the box?
-    bounds = list(zip(family.lower, family.upper))
-    found = linprog(np.zeros(family.parameter_count), A_eq=family.num_slopes.T, b_eq=-family.num_base,
-                    bounds=bounds, method="highs")
-    if found.status == 0:
-        r.fail("plant_model.numerator" if generic else "plant_model.omega", f"N0(z, θ) is identically zero at θ = {format_point(found.x)} in Ω (no input reaches the output)")
+    zero = _zero_numerator_point(family)
+    if zero is not None:
+        r.fail("plant_model.numerator" if generic else "plant_model.omega",
+               f"N0(z, θ) is identically zero at θ = {format_point(zero)} in Ω (no input reaches the output)")
+
+
+def _zero_numerator_point(family: AffinePlantFamily) -> np.ndarray | None:
+    """A θ in Ω with N0(z, θ) ≡ 0, i.e. A θ = -N_0 with A = [N_1 .. N_p], or None.
+
+    The solutions form θ_0 + null(A). With A of full column rank that is one
+    point, checked against the box; otherwise a feasibility LP on the box
+    decides (scipy.optimize is imported only then: it costs a third of a second).
+    """
+    a, b = family.num_slopes.T, -family.num_base
+    theta0 = np.linalg.lstsq(a, b, rcond=None)[0]
+    scale = max(np.abs(a).max(), np.abs(b).max(), 1.0)
+    if not np.allclose(a @ theta0, b, rtol=0, atol=1e-12 * scale):
+        return None  # no θ at all makes N0 vanish
+    if np.linalg.matrix_rank(a) == family.parameter_count:
+        inside = np.all(theta0 >= family.lower) and np.all(theta0 <= family.upper)
+        return theta0 if inside else None
+    from scipy.optimize import linprog
+    found = linprog(np.zeros(family.parameter_count), A_eq=a, b_eq=b, bounds=list(zip(family.lower, family.upper)),
+                    method="highs")
+    return found.x if found.status == 0 else None
 
 
 def _check_physical(r: _Reader, plant, name: str, thetas) -> None:

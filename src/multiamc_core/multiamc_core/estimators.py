@@ -67,6 +67,8 @@ class RegressorFilters:
         self._u_base = bool(self._u_index.size) and self._u_index[0] == 0
         self._u_slopes = self._u_index[self._u_index > 0] - 1
         self._y_slopes = self._y_index[1:] - 1
+        # every φ_j has both a u-part and a y-part, in order: φ is one subtraction
+        self._dense = np.array_equal(self._u_slopes, np.arange(p)) and np.array_equal(self._y_slopes, np.arange(p))
 
     def reset(self, past_outputs, past_inputs=None) -> None:
         """Start from the signal history, newest first: y(t-1), y(t-2), ... and u(t-1), u(t-2), ...
@@ -82,10 +84,13 @@ class RegressorFilters:
         """(ζ(t), φ(t)) from y(t) and u(t - 1), each (B,); ζ has shape (B,), φ (B, p)."""
         on_y = self._on_y.step(y)
         on_u = self._on_u.step(u_prev) if self._u_index.size else None
-        phi = self._phi.copy()
-        if self._u_slopes.size:
-            phi[:, self._u_slopes] += on_u[:, int(self._u_base):]
-        phi[:, self._y_slopes] -= on_y[:, 1:]
+        if self._dense:
+            phi = on_u[:, int(self._u_base):] - on_y[:, 1:]
+        else:
+            phi = self._phi.copy()
+            if self._u_slopes.size:
+                phi[:, self._u_slopes] += on_u[:, int(self._u_base):]
+            phi[:, self._y_slopes] -= on_y[:, 1:]
         zeta = on_y[:, 0] - on_u[:, 0] if self._u_base else on_y[:, 0]
         return zeta, phi
 
@@ -148,7 +153,7 @@ class GradientEstimators:
         self._previous_y = np.asarray(y, dtype=float)
         ms2 = (1.0 + (phi * phi).sum(axis=-1) + s.nd_weight * self._nd)[:, None]
         phi = phi[:, None, :]
-        eps = (zeta[:, None] - (self.theta * phi).sum(axis=-1)) / ms2
+        eps = (zeta[:, None] - np.einsum("bnp,bxp->bn", self.theta, phi)) / ms2
         weighted = eps * eps * ms2
         step = s.gain * eps[..., None] * phi
         if s.dead_zone > 0:

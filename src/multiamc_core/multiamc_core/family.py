@@ -147,15 +147,21 @@ def two_cart_state_matrix(stiffness: float, mass1: float, mass2: float, friction
     ])
 
 
-def _free_motion_past(state, matrices, sample_time: float, count: int) -> np.ndarray:
-    """y(-1..-count) = x2 of the free motion through ``state`` (B, 4) with the runs' A (B, 4, 4)."""
+def _free_motion_past(state, parameters, sample_time: float, count: int) -> np.ndarray:
+    """y(-1..-count) = x2 of the free motion through ``state`` (B, 4).
+
+    ``parameters`` holds each run's (k, m1, m2, b) of :func:`two_cart_state_matrix`;
+    the backward transition exp(-A Ts) is computed once per distinct tuple.
+    """
     state = np.atleast_2d(np.asarray(state, dtype=float))
     out = np.empty((state.shape[0], count))
-    for run, (x0, a) in enumerate(zip(state, matrices)):
-        backwards = expm(-a * sample_time)
+    backwards = {}
+    for run, (x0, key) in enumerate(zip(state, parameters)):
+        if key not in backwards:
+            backwards[key] = expm(-two_cart_state_matrix(*key) * sample_time)
         x = x0
         for j in range(count):
-            x = backwards @ x
+            x = backwards[key] @ x
             out[run, j] = x[2]
     return out
 
@@ -208,7 +214,8 @@ class TwoCart:
         """
         state = np.atleast_2d(np.asarray(state, dtype=float))
         theta = np.broadcast_to(as_points(theta, 1)[..., 0], state.shape[:1])
-        return _free_motion_past(state, [self.state_matrix(k) for k in theta], self.sample_time, count)
+        parameters = [(float(k), self.mass, self.mass, self.friction) for k in theta]
+        return _free_motion_past(state, parameters, self.sample_time, count)
 
 
 @dataclass(frozen=True)
@@ -284,5 +291,5 @@ class TwoCartMass:
         k, m2 = self.to_physical(np.broadcast_to(as_points(theta, 2), state.shape[:1] + (2,)))
         if np.any(np.isnan(k)):
             raise ValueError("θ* must correspond to a physical plant (θ_1/θ_2 > m1, θ_2 > 0)")
-        matrices = [two_cart_state_matrix(kk, self.mass1, mm, 0.0) for kk, mm in zip(k, m2)]
-        return _free_motion_past(state, matrices, self.sample_time, count)
+        parameters = [(float(kk), self.mass1, float(mm), 0.0) for kk, mm in zip(k, m2)]
+        return _free_motion_past(state, parameters, self.sample_time, count)

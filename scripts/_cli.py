@@ -27,6 +27,18 @@ def load_config_or_exit(path, overrides=None):
         fail(str(exc))
 
 
+def param_overrides(items) -> dict:
+    """``--param NAME:=VALUE`` items (VALUE in YAML syntax) as configuration overrides."""
+    import yaml
+    overrides = {}
+    for item in items:
+        name, sep, text = item.partition(":=")
+        if not sep or not name:
+            fail(f"--param expects NAME:=VALUE, got {item!r}")
+        overrides[name] = yaml.safe_load(text)
+    return overrides
+
+
 def theta_text(theta, digits: int = 4) -> str:
     """θ as text: ``0.05`` for one parameter, ``(0.8, 1.2)`` for several."""
     import numpy as np

@@ -73,6 +73,8 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=20, help="runs per θ* (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     parser.add_argument("--schemes", default="multi-amc,amc,appc", help="comma-separated subset of multi-amc,amc,appc")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="override any field of the file, e.g. estimator.gain:=0.5 (repeatable)")
     parser.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--accept-failed-checks", action="store_true",
@@ -86,7 +88,7 @@ def main(argv=None) -> int:
     bad = [s for s in schemes if s not in ("multi-amc", "amc", "appc")]
     if bad or not schemes:
         _cli.fail(f"--schemes: unknown scheme(s) {', '.join(bad) or '(none given)'}")
-    config = _cli.load_config_or_exit(args.config)
+    config = _cli.load_config_or_exit(args.config, _cli.param_overrides(args.param))
     p, family = config.parameter_count, config.family
     if args.thetas is not None:
         thetas = _cli.parse_points(args.thetas, p, "--thetas")

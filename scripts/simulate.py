@@ -42,13 +42,7 @@ def scenario_parser(description: str) -> argparse.ArgumentParser:
 
 def scenario_overrides(args) -> dict:
     """Configuration overrides from the scenario flags that were given."""
-    import yaml
-    overrides = {}
-    for item in args.param:
-        name, sep, text = item.partition(":=")
-        if not sep or not name:
-            _cli.fail(f"--param expects NAME:=VALUE, got {item!r}")
-        overrides[name] = yaml.safe_load(text)
+    overrides = _cli.param_overrides(args.param)
     names = {"scheme": "scenario.scheme", "theta": "scenario.theta", "case": "scenario.case",
              "seed": "scenario.seed", "duration": "scenario.duration"}
     overrides.update({field: getattr(args, flag) for flag, field in names.items() if getattr(args, flag) is not None})

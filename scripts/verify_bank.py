@@ -118,12 +118,12 @@ def _verify_boxes(config, delay: int) -> int:
           f"input delay {delay} samples, grid {grid} over Ω and over each Ω_i)")
     print("Parameters: " + ", ".join(f"θ_{j + 1} = {name} ({unit})"
                                      for j, (name, unit) in enumerate(zip(family.names, family.units))))
-    print(f"{'':4} {'Θ_i: of Ω':>9} {'of Ω_i':>7}  {'worst max|root| on Ω_i at θ':<30} {'Ω_i':<28} "
+    print(f"{'':4} {'Θ_i: of Ω':>9} {'of Ω_i':>7}  {'worst max|root| on Ω_i at θ':<30} {'Ω_i':<34} "
           f"{'Ω_i⊂Θ_i':<8} max|root R_i|")
     for c in report.candidates:
         worst = f"{c.worst_root:.4f} at {format_point(c.worst_theta)}"
         print(f"C{c.index + 1:<3} {100 * c.omega_fraction:>8.1f}% {100 * c.subset_fraction:>6.1f}%  {worst:<30} "
-              f"{format_box(*c.subset):<28} {'yes' if c.subset_inside else 'NO':<8} "
+              f"{format_box(*c.subset):<34} {'yes' if c.subset_inside else 'NO':<8} "
               f"{c.r_max_root:.3f} {'(Schur)' if c.r_schur else '(NOT Schur)'}")
     best = max(report.candidates, key=lambda c: c.omega_fraction)
     print(f"Cover of Ω = {format_box(family.lower, family.upper)} by the Ω_i: "

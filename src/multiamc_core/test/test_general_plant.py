@@ -310,3 +310,26 @@ def test_theorem_2_ideal_case_on_the_p2_example(mass, scheme):
     e = tr.y[:len(theta), -150:] - tr.y_ref[:len(theta), -150:]
     amplitude = mass.reference_high - mass.reference_low
     assert np.all(np.sqrt(np.mean(e**2, axis=-1)) < 1e-3 * amplitude)
+
+
+def test_one_parameter_affine_tf_reproduces_the_two_cart_bank_check():
+    """The paper's family written as coefficients (p = 1) gives the two-cart file's bank and intervals."""
+    base = ROOT / "config" / "two_cart.yaml"
+    physical = load_config(base)
+    family = physical.family
+
+    def generic(g, doc):
+        g["plant_model"] = {
+            "model": "affine_tf",
+            "parameters": {"names": ["k"], "units": ["N/m"]},
+            "denominator": {"d0": family.den_base.tolist(), "d1": family.den_slopes[0].tolist()},
+            "numerator": {"n0": [0.0], "n1": family.num_slopes[0].tolist()},
+            "omega": {"lower": [0.04], "upper": [3.5]},
+        }
+        doc["plant"]["ros__parameters"].pop("initial_state_range")
+
+    config = parse_config(_mutated(base, generic), "generic.yaml")
+    np.testing.assert_array_equal(config.bank.numerators, physical.bank.numerators)
+    ours, theirs = verify_bank(config), verify_bank(physical)
+    assert [c.intervals for c in ours.candidates] == [c.intervals for c in theirs.candidates]
+    assert ours.c2_worst_root == theirs.c2_worst_root and ours.ok

@@ -4,6 +4,13 @@ Layout: ``/**: ros__parameters:`` holds what every node shares (sample time,
 plant model, subsets, bank, reference, cases, scenario); ``plant``,
 ``supervisor`` and ``controller`` hold node-specific tuning. Every error names
 the file, the field and the rule it breaks; unknown fields are errors too.
+
+The plant model (``plant_model.model``) is the paper's two carts with unknown
+stiffness (``two_cart``, p = 1, the default), the two carts with unknown
+stiffness and mass of cart 2 (``two_cart_mass``, p = 2) or any θ-affine
+transfer function given by its coefficient rows (``affine_tf``). For p ≥ 2
+every point of R^p has its own key (``c1``..``cN``, ``t1``..``tK``), since
+parameter files allow no nested lists; see docs/general_plant.md.
 """
 from __future__ import annotations
 

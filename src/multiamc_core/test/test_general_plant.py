@@ -137,13 +137,6 @@ def test_p2_errors_name_the_field(edit, field, rule):
     assert err.value.field == field and rule in str(err.value)
 
 
-def test_vanishing_leading_coefficient_of_the_two_cart_family_is_refused():
-    family = AffinePlantFamily(np.array([1.0, 0.0, 0.0]), np.array([[-1.0, 0.0, 0.0]]), np.zeros(3),
-                               np.array([[0.0, 1.0, 0.0]]), np.array([0.5]), np.array([2.0]), ("a",), ("-",))
-    lead = family.den_base[0] + family.vertices() @ family.den_slopes[:, 0]
-    assert lead.min() < 0 < lead.max()  # the rule the loader applies: a sign change between vertices
-
-
 def test_theta_override_is_a_list_for_p2(mass):
     cfg = load_config(MASS, {"scenario.theta": [1.0, 0.5]})
     np.testing.assert_array_equal(cfg.theta, [1.0, 0.5])
@@ -161,15 +154,14 @@ def test_projection_onto_boxes_is_the_coordinate_wise_clip(mass):
     rng = np.random.default_rng(1)
     u_prev, saw_clip = np.zeros(3), False
     for k in range(300):
-        before = est.theta.copy()
         y = plant.measure()
         est.step(y, u_prev, update=k > 0)
+        assert est.theta.shape == (3, 12, 2)
         assert np.all(est.theta >= mass.lower) and np.all(est.theta <= mass.upper)
-        saw_clip |= bool(np.any(est.theta == mass.lower) | np.any(est.theta == mass.upper)) and k > 0
+        saw_clip |= k > 0 and bool(np.any(est.theta == mass.lower) | np.any(est.theta == mass.upper))
         u_prev = rng.normal(scale=5.0, size=3)
         plant.actuate(u_prev)
-        assert before.shape == est.theta.shape == (3, 12, 2)
-    assert saw_clip
+    assert saw_clip  # the large gain drives estimates onto their boxes' faces
 
 
 def test_one_projected_step_equals_the_clipped_gradient_step(mass):

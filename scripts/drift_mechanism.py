@@ -40,8 +40,16 @@ def run(config_path, overrides, theta, seed):
     from multiamc_core.montecarlo import run_seed
     from multiamc_core.simulation import simulate
     config = _cli.load_config_or_exit(config_path, overrides)
+    _require_scalar(config)
     tr = simulate(config, "multi-amc", [theta], ["noisy"], [run_seed(seed, theta, 0)], record_internals=True)
+    for name in ("phi", "estimates"):  # p = 1: drop the parameter axis of φ (B, K, 1) and θ_i (B, K, M, 1)
+        tr.internals[name] = tr.internals[name][..., 0]
     return config, tr
+
+
+def _require_scalar(config):
+    if config.parameter_count != 1:
+        _cli.fail(f"{config.source}: this study is of a one-parameter family (p = 1), got p = {config.parameter_count}")
 
 
 def _amc(config_path, overrides, theta, seed):
@@ -54,7 +62,7 @@ def _amc(config_path, overrides, theta, seed):
 def band(config, sigma_index):
     """θ interval where β_σ(θ) ≥ 0.95 (on a fine grid)."""
     from multiamc_core.mixer import Mixer
-    grid = np.linspace(config.lower[sigma_index], config.upper[sigma_index], 20001)
+    grid = np.linspace(config.lower[sigma_index, 0], config.upper[sigma_index, 0], 20001)
     w = Mixer(config.lower, config.upper).weights(grid)[:, sigma_index]
     inside = grid[w >= 0.95]
     return (float(inside.min()), float(inside.max())) if inside.size else (np.nan, np.nan)
@@ -81,7 +89,7 @@ def summary(label, config, tr, theta):
     eta = i["zeta"][0] - theta * i["phi"][0]
     for s in STEPS_S:
         w = (t >= s) & (t <= s + AFTER_S)
-        th = tr.theta_sigma[0, w]
+        th = tr.theta_sigma[0, w, 0]
         ms = np.sqrt(i["ms2"][0, w])
         crossings = np.flatnonzero(np.diff(np.sign(i["phi"][0, w])) != 0)
         half_period = np.mean(np.diff(crossings)) * tr.sample_time if crossings.size > 2 else np.nan
@@ -91,7 +99,7 @@ def summary(label, config, tr, theta):
             f"|e^(-jωTs) - 1| = {2 * np.sin(omega * tr.sample_time / 2):.2f}; "
             f"θσ/θ* in [{th.min() / theta:.2f}, {th.max() / theta:.2f}]")
         lines.append(
-            f"  step {s:4.0f} s: θσ {tr.theta_sigma[0, t < s][-1]:.4f} before, range [{th.min():.4f}, {th.max():.4f}] "
+            f"  step {s:4.0f} s: θσ {tr.theta_sigma[0, t < s, 0][-1]:.4f} before, range [{th.min():.4f}, {th.max():.4f}] "
             f"in {AFTER_S:g} s; max|u| {np.abs(tr.u[0, w]).max():7.1f}; max|φ| {np.abs(i['phi'][0, w]).max():6.3f}; "
             f"max|η| {np.abs(eta[w]).max():.4f}; max|η|/m_s {np.max(np.abs(eta[w]) / ms):.4f}; "
             f"max m_s² {i['ms2'][0, w].max():8.2f}; max n_d {i['nd'][0, w].max():9.3g}; "
@@ -110,7 +118,7 @@ def excursion_table(config_path, extra, seed) -> str:
         sigma = int(tr.sigma[0, -1])
         lo, hi = band(config, sigma)
         w = (t >= 90.0) & (t <= 90.0 + AFTER_S)
-        th = tr.theta_sigma[0, w]
+        th = tr.theta_sigma[0, w, 0]
         phi2, ms2 = i["phi"][0, w] ** 2, i["ms2"][0, w]
         k = int(np.argmax(phi2))
         eta = np.abs(i["zeta"][0, w] - theta * i["phi"][0, w]) / np.sqrt(ms2)
@@ -134,10 +142,10 @@ def plot(results, theta, output, title):
         sigma_final = int(tr.sigma[0, -1])
         lo, hi = band(config, sigma_final)
         ax = axes[0, col]
-        ax.plot(x, tr.theta_sigma[0], color=colour, ls=style, lw=1.4)
+        ax.plot(x, tr.theta_sigma[0, :, 0], color=colour, ls=style, lw=1.4)
         ax.axhline(theta, color="0.4", lw=0.8, ls=":")
         ax.axhspan(lo, hi, color="tab:green", alpha=0.12, lw=0)
-        for j, edge in enumerate(config.lower):
+        for j, edge in enumerate(config.lower[:, 0]):
             if lo < edge < 2 * hi and j != sigma_final:
                 ax.axhline(edge, color="tab:orange", lw=0.8, ls="--")
         ax.set_title(f"{label}\nconv. {tr.metrics()['convergence_s'][0]:.1f} s (green: β_{sigma_final + 1} ≥ 0.95; "
@@ -222,8 +230,8 @@ def main(argv=None) -> int:
     config, amc = _amc(args.config, {**extra, **RUNS[0][1]}, args.theta, args.seed)
     multi = results[0][2]
     before = int(round(STEPS_S[-1] / multi.sample_time)) - 1
-    print(f"AMC on the first run's data: θ̂({before * multi.sample_time:g} s) = {amc.theta_sigma[0, before]:.4f} "
-          f"(Multi-AMC θσ = {multi.theta_sigma[0, before]:.4f}), convergence {amc.metrics()['convergence_s'][0]:.1f} s")
+    print(f"AMC on the first run's data: θ̂({before * multi.sample_time:g} s) = {amc.theta_sigma[0, before, 0]:.4f} "
+          f"(Multi-AMC θσ = {multi.theta_sigma[0, before, 0]:.4f}), convergence {amc.metrics()['convergence_s'][0]:.1f} s")
     name = Path(args.config).name + (" as before the derived normalisation" if args.previous else "") + "".join(
         f", {k} = {v}" for k, v in extra.items() if not (args.previous and k in PREVIOUS))
     plot(results, args.theta, Path(args.output),

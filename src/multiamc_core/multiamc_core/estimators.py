@@ -1,7 +1,7 @@
-"""Parametric model and projected normalised gradient estimators, eqs. (8)-(13).
+"""Parametric model and projected normalised gradient estimators, eqs. (8)-(13), for θ ∈ R^p.
 
-For the θ-affine family, ``D_K y = θ (N_U u - D_U y)``; filtered by 1/Λp:
-``ζ = D_K/Λp · y``, ``φ = (N_U u - D_U y)/Λp``, ``ζ = θ* φ`` (SPEC §1.3).
+For the θ-affine family D0(θ) y = N0(θ) u, i.e. ``D_0 y - N_0 u = Σ_j θ_j (N_j u - D_j y)``;
+filtered by 1/Λp: ``ζ = (D_0 y - N_0 u)/Λp``, ``φ_j = (N_j u - D_j y)/Λp``, ``ζ = θ*ᵀφ``.
 """
 from __future__ import annotations
 
@@ -20,12 +20,12 @@ class EstimatorSettings:
 
     Attributes
     ----------
-    gain : float
-        Adaptive gain Γ > 0.
+    gain : float or ndarray (p,)
+        Adaptive gain: Γ = γI (a float γ > 0) or the diagonal of Γ (p positive entries).
     delta0 : float
         Forgetting of the dynamic normalisation n_d, 0 < δ0 ≤ 1.
     nd_weight : float
-        Weight w of n_d in m_s² = 1 + φ² + w·n_d (printed: 1).
+        Weight w of n_d in m_s² = 1 + φᵀφ + w·n_d (printed: 1).
     filter_poly : ndarray
         Λp(z), Schur, degree n (descending powers).
     dead_zone : float
@@ -33,7 +33,7 @@ class EstimatorSettings:
         only while |ε_i m_s| > g0. 0 (the default, as printed) is no dead zone.
     """
 
-    gain: float
+    gain: float | np.ndarray
     delta0: float
     nd_weight: float
     filter_poly: np.ndarray
@@ -44,22 +44,32 @@ class RegressorFilters:
     """ζ(t) and φ(t) from y(t) and u(t - 1), for a batch of runs.
 
     Filters start from the true signal history (past outputs, zero past
-    inputs), so ``ζ = θ* φ`` holds exactly from t = 0 in the ideal case.
+    inputs), so ``ζ = θ*ᵀφ`` holds exactly from t = 0 in the ideal case.
+    Polynomials that are identically zero get no filter.
     """
 
     def __init__(self, family: AffinePlantFamily, filter_poly, batch: int):
-        n = family.order
+        n, p = family.order, family.parameter_count
         lam = np.asarray(filter_poly, dtype=float)
         if lam.shape[-1] != n + 1:
             raise ValueError(f"Λp must have degree {n}")
-        if pad_left(family.n_unknown, n + 1)[0] != 0:
+        numerators = np.concatenate([family.num_base[None], family.num_slopes])
+        if np.any(numerators[:, 0] != 0):
             raise ValueError("the plant family must be strictly proper")
-        # ζ = D_K/Λp y and the y-part D_U/Λp y of φ share the input y
-        self._on_y = FilterBank([pad_left(family.d_known, n + 1), pad_left(family.d_unknown, n + 1)],
-                                [lam, lam], batch)
-        # N_U/Λp is strictly proper: feed u(t - 1) through z·N_U/Λp
-        n_u = np.concatenate([pad_left(family.n_unknown, n + 1)[1:], [0.0]])
-        self._on_u = FilterBank([n_u], [lam], batch)
+        # y-filters: D_0 (→ ζ) and the non-zero D_j (→ -φ_j); u-filters: the non-zero N_0 (→ -ζ), N_j (→ φ_j)
+        dens = np.concatenate([family.den_base[None], family.den_slopes])
+        self._y_index = np.array([0] + [j for j in range(1, p + 1) if np.any(dens[j])])
+        self._u_index = np.array([j for j in range(p + 1) if np.any(numerators[j])])
+        self._on_y = FilterBank(dens[self._y_index], np.broadcast_to(lam, (self._y_index.size, n + 1)), batch)
+        # N_j/Λp is strictly proper: feed u(t - 1) through z·N_j/Λp
+        shifted = np.concatenate([numerators[self._u_index, 1:], np.zeros((self._u_index.size, 1))], axis=-1)
+        self._on_u = FilterBank(shifted, np.broadcast_to(lam, (self._u_index.size, n + 1)), batch)
+        self._phi = np.zeros((batch, p))
+        self._u_base = bool(self._u_index.size) and self._u_index[0] == 0
+        self._u_slopes = self._u_index[self._u_index > 0] - 1
+        self._y_slopes = self._y_index[1:] - 1
+        # every φ_j has both a u-part and a y-part, in order: φ is one subtraction
+        self._dense = np.array_equal(self._u_slopes, np.arange(p)) and np.array_equal(self._y_slopes, np.arange(p))
 
     def reset(self, past_outputs, past_inputs=None) -> None:
         """Start from the signal history, newest first: y(t-1), y(t-2), ... and u(t-1), u(t-2), ...
@@ -72,17 +82,28 @@ class RegressorFilters:
         self._on_u.reset(None if past_inputs is None else np.asarray(past_inputs, dtype=float)[:, 1:])
 
     def step(self, y, u_prev) -> tuple[np.ndarray, np.ndarray]:
-        """(ζ(t), φ(t)) from y(t) and u(t - 1), each shape (B,)."""
+        """(ζ(t), φ(t)) from y(t) and u(t - 1), each (B,); ζ has shape (B,), φ (B, p)."""
         on_y = self._on_y.step(y)
-        phi = self._on_u.step(u_prev)[:, 0] - on_y[:, 1]
-        return on_y[:, 0], phi
+        on_u = self._on_u.step(u_prev) if self._u_index.size else None
+        if self._dense:
+            phi = on_u[:, int(self._u_base):] - on_y[:, 1:]
+        else:
+            phi = self._phi.copy()
+            if self._u_slopes.size:
+                phi[:, self._u_slopes] += on_u[:, int(self._u_base):]
+            phi[:, self._y_slopes] -= on_y[:, 1:]
+        zeta = on_y[:, 0] - on_u[:, 0] if self._u_base else on_y[:, 0]
+        return zeta, phi
 
 
 class GradientEstimators:
-    """N projected normalised gradient estimators sharing one regressor, eqs. (8)-(11).
+    """N projected normalised gradient estimators sharing one regressor, eqs. (8)-(11), θ_i ∈ R^p.
 
-    ``ε_i = (ζ - θ_i φ)/m_s²``, ``θ_i ← Pr_[L_i, U_i](θ_i + Γ ε_i φ)``,
-    ``m_s² = 1 + φ² + w·n_d``, ``n_d(t) = δ0 n_d(t-1) + u(t-1)² + y(t-1)²``, n_d(0) = 0.
+    ``ε_i = (ζ - θ_iᵀφ)/m_s²``, ``θ_i ← Pr_Ω_i(θ_i + Γ ε_i φ)``,
+    ``m_s² = 1 + φᵀφ + w·n_d``, ``n_d(t) = δ0 n_d(t-1) + u(t-1)² + y(t-1)²``, n_d(0) = 0.
+    Γ is γI or diagonal, and Ω_i = [L_i, U_i] is a box: the projection in the
+    Γ⁻¹-weighted norm onto a box is then the coordinate-wise clip to [L_i, U_i]
+    (the weighted distance is a sum of independent coordinate terms).
     The first update is at t = 1 (θ_i(0) is the initial estimate). With a dead
     zone g0 > 0 (Remark 2) the update is switched off where |ε_i m_s| ≤ g0:
     ``θ_i ← Pr(θ_i + Γ ε_i φ)`` if |ε_i m_s| > g0, else θ_i is kept. The
@@ -92,21 +113,22 @@ class GradientEstimators:
     ----------
     family : AffinePlantFamily
     settings : EstimatorSettings
-    lower, upper : array_like, shape (N,)
-        Projection interval of each estimator.
-    initial : array_like, shape (N,)
-        θ_i(0), inside [L_i, U_i].
+    lower, upper : array_like, shape (N, p)
+        Projection box Ω_i of each estimator.
+    initial : array_like, shape (N, p)
+        θ_i(0), inside Ω_i.
     batch : int
         Number of runs B.
     """
 
     def __init__(self, family, settings: EstimatorSettings, lower, upper, initial, batch: int):
         self.settings = settings
-        self.lower = np.asarray(lower, dtype=float)
-        self.upper = np.asarray(upper, dtype=float)
-        self._initial = np.asarray(initial, dtype=float)
+        p = family.parameter_count
+        self.lower = np.asarray(lower, dtype=float).reshape(-1, p)
+        self.upper = np.asarray(upper, dtype=float).reshape(-1, p)
+        self._initial = np.asarray(initial, dtype=float).reshape(-1, p)
         self.regressor = RegressorFilters(family, settings.filter_poly, batch)
-        self.theta = np.broadcast_to(self._initial, (batch, self._initial.size)).copy()
+        self.theta = np.broadcast_to(self._initial, (batch,) + self._initial.shape).copy()  # (B, N, p)
         self._nd = np.zeros(batch)
         self._previous_y = np.zeros(batch)
         self.keep_internals = False  # True: each step leaves its internals in self.internals (for analysis)
@@ -121,7 +143,7 @@ class GradientEstimators:
         self.regressor.reset(past_outputs, past_inputs)
 
     def step(self, y, u_prev, update: bool = True) -> np.ndarray:
-        """Feed y(t), u(t - 1); return the weighted errors (ε_i m_s)², shape (B, N).
+        """Feed y(t), u(t - 1) (B,); return the weighted errors (ε_i m_s)², shape (B, N).
 
         With ``update=False`` (t = 0) the filters advance but the estimates keep
         their initial values and the errors are reported as 0.
@@ -131,22 +153,22 @@ class GradientEstimators:
         if not update:
             self._previous_y = np.asarray(y, dtype=float)
             if self.keep_internals:
-                self._keep(zeta, phi, np.full_like(phi, np.nan), np.zeros_like(self.theta))
-            return np.zeros_like(self.theta)
+                self._keep(zeta, phi, np.full(phi.shape[0], np.nan), np.zeros(self.theta.shape[:2]))
+            return np.zeros(self.theta.shape[:2])
         self._nd = s.delta0 * self._nd + np.square(u_prev) + np.square(self._previous_y)
         self._previous_y = np.asarray(y, dtype=float)
-        ms2 = (1.0 + phi * phi + s.nd_weight * self._nd)[:, None]
+        ms2 = (1.0 + (phi * phi).sum(axis=-1) + s.nd_weight * self._nd)[:, None]
         if self.error_bounds is not None:
             ms2 = self.error_bounds.normalisation(phi, self._nd, ms2)
-        phi = phi[:, None]
-        eps = (zeta[:, None] - self.theta * phi) / ms2
+        phi = phi[:, None, :]
+        eps = (zeta[:, None] - np.einsum("bnp,bxp->bn", self.theta, phi)) / ms2
         weighted = eps * eps * ms2
-        step = s.gain * eps * phi
+        step = s.gain * eps[..., None] * phi
         if s.dead_zone > 0:
-            step = np.where(weighted > s.dead_zone * s.dead_zone, step, 0.0)
+            step = np.where((weighted > s.dead_zone * s.dead_zone)[..., None], step, 0.0)
         if self.error_bounds is not None:
-            step = self.error_bounds.dead_zone(step, eps * ms2, self._nd, self.upper, s.gain)
-        self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # projection on Ω_i
+            step = self.error_bounds.dead_zone(step, eps * ms2, self._nd, self.lower, self.upper, s.gain)
+        self.theta = np.minimum(np.maximum(self.theta + step, self.lower), self.upper)  # Pr_Ω_i: clip per coordinate
         if self.keep_internals:
             self._keep(zeta, phi[:, 0], ms2[:, 0], eps * np.sqrt(ms2))
         return weighted
@@ -164,8 +186,10 @@ class EstimatorInternals:
 
     Attributes
     ----------
-    zeta, phi : ndarray (B,)
-        ζ(t) and φ(t).
+    zeta : ndarray (B,)
+        ζ(t).
+    phi : ndarray (B, p)
+        φ(t).
     ms2 : ndarray (B,)
         m_s²(t) (NaN at t = 0, where nothing is updated).
     nd : ndarray (B,)
@@ -181,63 +205,119 @@ class EstimatorInternals:
     eps_ms: np.ndarray
 
 
-def delay_error_gain(family, filter_poly, delay: int, delta0: float, horizon: int = 5000) -> float:
-    """√G: the bound |θ*·(N_U/Λp)(z^-τ - 1)·u (t)| ≤ |θ*|·√G·√n_d(t) of an unmodeled input delay of τ samples.
+def _numerators(family) -> np.ndarray:
+    """N_0, N_1..N_p of the family, shape (p + 1, n + 1): the error terms of the unmodeled input dynamics."""
+    return np.concatenate([np.asarray(family.num_base, dtype=float)[None],
+                           np.asarray(family.num_slopes, dtype=float)])
 
-    With the delay the plant receives u(t - τ) where the parametric model assumes
-    u(t), so ζ - θ*φ gains η(t) = θ* Σ_j g_j u(t - j), g_j = h_(j-τ) - h_j, h the
-    impulse response of N_U/Λp (h_0 = 0: strictly proper). Cauchy-Schwarz with
-    the weights of n_d(t) = Σ_(j≥1) δ0^(j-1) (u(t-j)² + y(t-j)²) gives
-    |η(t)|² ≤ θ*² G n_d(t), G = Σ_(j≥1) g_j² δ0^-(j-1) = ‖(N_U/Λp)(z^-τ - 1)‖²_2δ0
-    (the paper's norm, up to the one-sample shift of n_d). Finite when δ0 exceeds
-    the square of Λp's largest root.
-    """
+
+def _impulse(numerator, lam, horizon: int) -> np.ndarray:
+    """Impulse response of numerator/Λp (``numerator`` left-padded to Λp's length, descending powers)."""
     from scipy.signal import lfilter
+    num = pad_left(np.trim_zeros(np.asarray(numerator, dtype=float), "f"), lam.size)
+    impulse = np.zeros(horizon)
+    impulse[0] = 1.0
+    return lfilter(num, lam, impulse)
+
+
+def delay_error_gain(numerator, filter_poly, delay: int, delta0: float, horizon: int = 5000) -> float:
+    """√G of one numerator N: |(N/Λp)(z^-τ - 1)·u (t)| ≤ √G·√n_d(t) for an unmodeled input delay of τ samples.
+
+    With the delay the plant receives u(t - τ) where the parametric model
+    assumes u(t), so ζ - θ*ᵀφ gains η(t) = Σ_j θ*_j η_j(t) + η_0(t) (see
+    :func:`delay_error_gains`), each η_j(t) = Σ_k g_k u(t - k), g_k = h_(k-τ) - h_k,
+    h the impulse response of N_j/Λp (h_0 = 0: strictly proper). Cauchy-Schwarz
+    with the weights of n_d(t) = Σ_(k≥1) δ0^(k-1) (u(t-k)² + y(t-k)²) gives
+    |η_j(t)|² ≤ G n_d(t), G = Σ_(k≥1) g_k² δ0^-(k-1) = ‖(N_j/Λp)(z^-τ - 1)‖²_2δ0
+    (the paper's norm, up to the one-sample shift of n_d). Finite when δ0 exceeds
+    the square of Λp's largest root. ``numerator``: coefficients, descending
+    powers (N_U = ``family.num_slopes[0]`` for the two carts); 0 for a zero polynomial.
+    """
     lam = np.asarray(filter_poly, dtype=float)
     if not delta0 > max_root_modulus(lam) ** 2:
         raise ValueError(f"δ0 = {delta0} must exceed the squared largest root of Λp ({max_root_modulus(lam) ** 2:.4g})")
-    if delay == 0:
+    if delay == 0 or not np.any(numerator):
         return 0.0
-    num = pad_left(np.trim_zeros(np.asarray(family.n_unknown, dtype=float), "f"), lam.size)
-    impulse = np.zeros(horizon)
-    impulse[0] = 1.0
-    h = lfilter(num, lam, impulse)
+    h = _impulse(numerator, lam, horizon)
     g = np.concatenate([np.zeros(delay), h[:-delay]]) - h
     j = np.arange(1, horizon)
     return float(np.sqrt(np.sum(g[1:] ** 2 * delta0 ** -(j - 1.0))))
 
 
-def noise_error_gain(family, filter_poly, horizon: int = 5000) -> float:
-    """‖N_U/Λp‖₁: |θ*·(N_U/Λp)·d (t)| ≤ |θ*|·‖N_U/Λp‖₁·d0 for an input disturbance |d| ≤ d0."""
-    from scipy.signal import lfilter
-    lam = np.asarray(filter_poly, dtype=float)
-    num = pad_left(np.trim_zeros(np.asarray(family.n_unknown, dtype=float), "f"), lam.size)
-    impulse = np.zeros(horizon)
-    impulse[0] = 1.0
-    return float(np.abs(lfilter(num, lam, impulse)).sum())
+def noise_error_gain(numerator, filter_poly, horizon: int = 5000) -> float:
+    """‖N/Λp‖₁ of one numerator N: |(N/Λp)·d (t)| ≤ ‖N/Λp‖₁·d0 for an input disturbance |d| ≤ d0."""
+    if not np.any(numerator):
+        return 0.0
+    return float(np.abs(_impulse(numerator, np.asarray(filter_poly, dtype=float), horizon)).sum())
+
+
+def delay_error_gains(family, filter_poly, delay: int, delta0: float, horizon: int = 5000) -> np.ndarray:
+    """√G_j of N_0, N_1..N_p (shape (p + 1,)), :func:`delay_error_gain` of each numerator of the family.
+
+    The delay's model error is η = η_0 + Σ_j θ*_j η_j with η_j = (N_j/Λp)(z^-τ - 1)u
+    (N_0, which carries no θ, enters with weight 1), so
+    |η(t)| ≤ (√G_0 + Σ_j |θ*_j| √G_j)·√n_d(t).
+    """
+    return np.array([delay_error_gain(num, filter_poly, delay, delta0, horizon) for num in _numerators(family)])
+
+
+def noise_error_gains(family, filter_poly, horizon: int = 5000) -> np.ndarray:
+    """‖N_j/Λp‖₁ of N_0, N_1..N_p (shape (p + 1,)): |η_noise| ≤ (‖N_0/Λp‖₁ + Σ_j |θ*_j| ‖N_j/Λp‖₁)·d0."""
+    return np.array([noise_error_gain(num, filter_poly, horizon) for num in _numerators(family)])
+
+
+def parameter_bounds(lower, upper) -> np.ndarray:
+    """θ̄ = max(|L|, |U|) per coordinate, with a leading 1 (the weight of N_0): (..., p) -> (..., p + 1).
+
+    The bound on |θ_j| over the box [L, U]; the leading column weighs the
+    θ-free error term of N_0 in :class:`ErrorBounds`.
+    """
+    bar = np.maximum(np.abs(np.asarray(lower, dtype=float)), np.abs(np.asarray(upper, dtype=float)))
+    return np.concatenate([np.ones(bar.shape[:-1] + (1,)), bar], axis=-1)
+
+
+def squared_weighted_sum(weights, gains) -> np.ndarray:
+    """(Σ_j a_j g_j)² for ``weights`` a (J,) and ``gains`` g (B, J), expanded as
+    Σ_j a_j² g_j² + 2 Σ_(j<k) a_j a_k g_j g_k, so that a single term is exactly a² g²."""
+    weights = [float(a) for a in weights]
+    gains = np.asarray(gains, dtype=float)
+    total = np.zeros(gains.shape[0])
+    for j, a in enumerate(weights):
+        total = total + a**2 * gains[:, j] ** 2
+        for k in range(j + 1, len(weights)):
+            total = total + 2.0 * (a * weights[k]) * (gains[:, j] * gains[:, k])
+    return total
 
 
 @dataclass(frozen=True)
 class ErrorBounds:
-    """Per-run robust options built on an assumed modelling-error bound (a batch of B runs).
+    """Per-run robust options built on an assumed modelling-error bound (a batch of B runs), θ ∈ R^p.
 
-    The bound on the model error η = ζ - θ*φ of an estimator projected on
-    [L_i, U_i] is ``η̄_i(t) = |U_i|·(delay_gain·√n_d(t) + noise_gain)``
-    (see :func:`delay_error_gain`, :func:`noise_error_gain`).
+    The model error of the unmodeled input dynamics is η = ζ - θ*ᵀφ =
+    η_0 + Σ_j θ*_j η_j with η_j = (N_j/Λp)·(the input's error) (N_0 carries no θ).
+    For an estimator projected on the box Ω_i = [L_i, U_i] (so θ* ∈ Ω_i gives
+    |θ*_j| ≤ θ̄_ij = max(|L_ij|, |U_ij|)) it is bounded by
+    ``η̄_i(t) = Σ_(j=0..p) θ̄_ij·(delay_gain_j·√n_d(t) + noise_gain_j)``, θ̄_i0 = 1
+    (see :func:`delay_error_gains`, :func:`noise_error_gains`, :func:`parameter_bounds`).
+    Only the terms in ``terms`` (the non-zero numerators) are summed; for the
+    two carts (N_0 = 0, p = 1) this is issue 9's |U_i|·(√G·√n_d + ‖N_U/Λp‖₁·d0).
 
     Attributes
     ----------
     nd_weight : ndarray (B,)
-        w of m_s² = 1 + φ² + w n_d per run; where ``derived_nd`` it is
-        ``θ̄² G`` (θ̄ = the largest |U_i|), so that w·n_d ≥ η_delay² and |η_delay|/m_s ≤ 1.
+        w of m_s² = 1 + φᵀφ + w n_d per run; where ``derived_nd`` it is
+        ``(Σ_j θ̄_j √G_j)²`` (θ̄_j = max |θ_j| over every estimator's box), so that
+        w·n_d ≥ η_delay² and |η_delay|/m_s ≤ 1 (for p = 1: θ̄² G).
     derived_nd : ndarray of bool (B,)
         Runs whose normalisation uses ``nd_weight`` instead of the settings' w.
-    delay_gain, noise_gain : ndarray (B,)
-        √G and ‖N_U/Λp‖₁·d0 of each run's assumed bound (0: none).
+    delay_gain, noise_gain : ndarray (B, p + 1)
+        √G_j and ‖N_j/Λp‖₁·d0 of each run's assumed bound, j = 0 (N_0), 1..p (0: none).
     relative : ndarray of bool (B,)
         Runs with the relative dead zone: θ_i is updated only while
-        |ζ - θ_i φ| > 2/(2 - Γ)·η̄_i(t), the threshold above which the update
-        cannot increase |θ* - θ_i| when θ* ∈ [L_i, U_i].
+        |ζ - θ_iᵀφ| > 2/(2 - γ)·η̄_i(t), γ the largest entry of Γ: the threshold
+        above which the update cannot increase the Γ⁻¹-weighted |θ* - θ_i| when θ* ∈ Ω_i.
+    terms : ndarray of int, optional
+        The components j that enter the sums (default: all p + 1).
     """
 
     nd_weight: np.ndarray
@@ -245,18 +325,28 @@ class ErrorBounds:
     delay_gain: np.ndarray
     noise_gain: np.ndarray
     relative: np.ndarray
+    terms: np.ndarray | None = None
+
+    def _terms(self) -> np.ndarray:
+        return np.arange(self.delay_gain.shape[-1]) if self.terms is None else np.asarray(self.terms)
 
     def normalisation(self, phi, nd, ms2) -> np.ndarray:
-        """m_s² (B, 1): the derived weight where ``derived_nd``, else ``ms2`` as computed."""
+        """m_s² (B, 1) from φ (B, p): the derived weight where ``derived_nd``, else ``ms2`` as computed."""
         if not self.derived_nd.any():
             return ms2
-        derived = (1.0 + phi * phi + self.nd_weight * nd)[:, None]
+        derived = (1.0 + (phi * phi).sum(axis=-1) + self.nd_weight * nd)[:, None]
         return np.where(self.derived_nd[:, None], derived, ms2)
 
-    def dead_zone(self, step, error, nd, upper, gain) -> np.ndarray:
-        """The update ``step`` (B, N), zeroed where the relative dead zone holds it; ``error`` = ζ - θ_i φ."""
+    def bound(self, nd, lower, upper) -> np.ndarray:
+        """η̄_i(t), shape (B, N), for n_d (B,) and the estimators' boxes ``lower``, ``upper`` (N, p)."""
+        terms = self._terms()
+        bar = parameter_bounds(lower, upper)[:, terms]  # (N, J)
+        per_run = self.delay_gain[:, terms] * np.sqrt(nd)[:, None] + self.noise_gain[:, terms]  # (B, J)
+        return (bar[None, :, :] * per_run[:, None, :]).sum(axis=-1)
+
+    def dead_zone(self, step, error, nd, lower, upper, gain) -> np.ndarray:
+        """The update ``step`` (B, N, p), zeroed where the relative dead zone holds it; ``error`` = ζ - θ_iᵀφ (B, N)."""
         if not self.relative.any():
             return step
-        bound = np.abs(upper)[None, :] * (self.delay_gain * np.sqrt(nd) + self.noise_gain)[:, None]
-        outside = np.abs(error) > 2.0 / (2.0 - gain) * bound
-        return np.where(self.relative[:, None] & ~outside, 0.0, step)
+        outside = np.abs(error) > 2.0 / (2.0 - float(np.max(gain))) * self.bound(nd, lower, upper)
+        return np.where((self.relative[:, None] & ~outside)[..., None], 0.0, step)

@@ -130,7 +130,7 @@ def noise_bound(config, theta: float) -> float:
     """Bound on |ζ - θ*φ| from the clipped input noise alone: θ* ‖N_U/Λp‖₁ · clip·σ (noisy case)."""
     from scipy.signal import lfilter
     lam = np.asarray(config.estimator.filter_poly, dtype=float)
-    num = np.trim_zeros(np.asarray(config.family.n_unknown, dtype=float), "f")
+    num = np.trim_zeros(np.asarray(config.family.num_slopes[0], dtype=float), "f")
     num = np.concatenate([np.zeros(len(lam) - len(num)), num])  # N_U/Λp, both in descending powers
     impulse = np.zeros(4000)
     impulse[0] = 1.0
@@ -174,7 +174,7 @@ def build(base_text: str, variant: Variant):
     if "nd" in variant.robust:
         from multiamc_core.estimators import delay_error_gain
         est = config.estimator
-        root = delay_error_gain(config.family, est.filter_poly, DELAY, est.delta0)
+        root = delay_error_gain(config.family.num_slopes[0], est.filter_poly, DELAY, est.delta0)  # N_U
         notes.append(f"w = {config.plant.omega[1]:g}² × {root ** 2:.3g} = {(config.plant.omega[1] * root) ** 2:.3g}")
     return config, doc, notes
 

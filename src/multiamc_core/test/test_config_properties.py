@@ -93,6 +93,10 @@ def test_subsets_must_be_ordered_inside_and_covering(bound, index, value, rule):
     assert err.value.field == "subsets"
 
 
+# Optional fields the base file leaves out (Hypothesis also draws the code's string constants, so it finds them)
+OPTIONAL_FIELDS = {"plant_model": ("model",), "estimator": ("dead_zone",)}
+
+
 @settings(max_examples=80, deadline=None)
 @given(section_path=st.sampled_from([(G, "plant_model"), (SUP, "estimator"), (CTRL, "appc"), (G, "scenario")]),
        name=st.text("abcdefghijklmnopqrstuvwxyz_", min_size=3, max_size=12))
@@ -100,7 +104,7 @@ def test_unknown_fields_are_named(section_path, name):
     section, parent = section_path
     doc = copy.deepcopy(BASE)
     node = doc[section]["ros__parameters"][parent]
-    if name in node:
+    if name in node or name in OPTIONAL_FIELDS.get(parent, ()):
         return
     node[name] = 1.0
     with pytest.raises(ConfigError, match="unknown field") as err:

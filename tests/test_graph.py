@@ -44,6 +44,22 @@ def test_lockstep_graph_equals_the_in_process_simulation(workspace, default_conf
     assert result.plant_report["deadline_misses"] == 0
 
 
+@pytest.mark.parametrize("scheme", ["multi-amc", "appc"])
+def test_lockstep_graph_equals_the_in_process_simulation_for_two_parameters(workspace, tmp_path, scheme):
+    """θ ∈ R² (config/two_cart_mass.yaml: unknown stiffness and mass, 12 candidates): θσ has two components."""
+    from domains import ROOT
+    config, result = _run(workspace, ROOT / "config" / "two_cart_mass.yaml", tmp_path, scheme=scheme,
+                          theta=[0.6, 0.3], duration=30.0)
+    ref = simulate(config, scheme, [config.theta_vector], [config.case], [config.seed])
+    rec = result.recording.values
+    assert np.array(rec["theta_sigma"]).shape == (300, 2)
+    for topic, expected in (("y", ref.y[0]), ("u", ref.u[0]), ("theta_sigma", ref.theta_sigma[0])):
+        np.testing.assert_allclose(np.array(rec[topic]), expected, rtol=0, atol=1e-9, err_msg=topic)
+    if scheme == "multi-amc":
+        np.testing.assert_allclose(np.array(rec["beta"]), ref.beta[0], rtol=0, atol=1e-9)
+        assert np.array(rec["diagnostics"]).shape == (300, 2 + 12 + 12 * 2)
+
+
 def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, tmp_path):
     config, result = _run(workspace, default_config_path, tmp_path, mode="realtime", duration=3.0)
     report = result.plant_report

@@ -36,7 +36,7 @@ class ControllerNode(GraphNode):
         self.controller.reset()
         self.pubs = {"u": self.publisher("u"), "y_ref": self.publisher("y_ref")}
         self.command_topic = self.controller.command
-        self.command_length = None if self.command_topic == "theta_sigma" else cfg.bank.size
+        self.command_length = cfg.parameter_count if self.command_topic == "theta_sigma" else cfg.bank.size
         self.y_steps = SequenceSteps("y")
         self.placement = CommandSteps()
         self.outputs: dict[int, tuple[float, float]] = {}  # step -> (y(k), arrival time)
@@ -69,8 +69,7 @@ class ControllerNode(GraphNode):
         self._run_ready_steps()
 
     def _on_command(self, msg, info) -> None:
-        value = tuple(msg.data) if self.command_length is not None else msg.data
-        self._place(self.placement.on_command(info, value))
+        self._place(self.placement.on_command(info, tuple(msg.data)))
 
     def _on_diagnostics(self, msg, info) -> None:
         if msg.data and math.isfinite(msg.data[0]):

@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
-"""Benchmarks: the batched Monte Carlo against a per-run loop, and the node graph.
+"""Benchmarks: the batched Monte Carlo against a per-run loop, and the node graph against a bare rclpy ring.
 
 In-process: both tables in full (2 cases × 3 schemes × 7 θ* × 20 runs × 1,000
 steps), batched as scripts/monte_carlo.py runs them, and in the same run the
 same work through a straightforward loop over single runs of the same core
 objects (timed on a sample of runs; steps/s compared). Graph: lock-step
-steps/s over a 1,000-step run with all nodes, start-up time to the first step,
-real-time runs at Ts = 0.1 s and 10 ms with deadline misses and y→u latency.
-Writes results/bench.md.
+steps/s over 1,000-step runs with all nodes and recording, each beside a
+minimal 3-process rclpy ring (scripts/ring_bench.py) in the same run, so the
+ratio is measured side by side; start-up time to the first step; the whole
+command `run_graph.py --duration 10` (bag, figures, summary); real-time runs at
+Ts = 0.1 s and 10 ms with deadline misses and y→u latency. Writes results/bench.md.
 """
 from __future__ import annotations
 
@@ -63,13 +65,48 @@ def bench_in_process(config, sample_runs: int) -> list[str]:
 
 
 def _graph(config, overrides, mode, domain):
-    from orchestrator import Graph
+    from multiamc_bringup.graph import Graph
     out = Path(tempfile.mkdtemp(prefix="multiamc-bench-"))
-    return Graph(config, overrides, mode, "/bench", out, domain_id=domain).run()
+    return Graph(config, overrides, mode, "/bench", out, _cli.ROOT / "ros2_ws" / "install", domain_id=domain).run()
+
+
+def bench_ring(config_path, repeats: int) -> list[str]:
+    """Lock-step graph steps/s beside the bare rclpy ring, alternated in one run."""
+    from ring_bench import ring_rounds_per_s
+    config = _cli.load_config_or_exit(config_path)
+    lines = ["## Lock-step graph against a bare rclpy ring (alternated, same run)", "",
+             "| pair | graph steps/s (1,000 steps, recording on) | ring rounds/s (2,000 rounds) | graph / ring |",
+             "|---|---|---|---|"]
+    ratios = []
+    for i in range(repeats):
+        print(f"bench: ring and lock-step graph, pair {i + 1} of {repeats} ...", file=sys.stderr, flush=True)
+        ring = ring_rounds_per_s(2000, domain_id=120 + i)
+        graph = _graph(config, {}, "lockstep", 130 + i).plant_report["steps_per_s"]
+        ratios.append(graph / ring)
+        lines.append(f"| {i + 1} | {graph:,.0f} | {ring:,.0f} | {graph / ring:.2f} |")
+    lines += ["", f"Median graph / ring: **{sorted(ratios)[len(ratios) // 2]:.2f}** (goal ≥ 0.5).", ""]
+    return lines
+
+
+def bench_command(repeats: int) -> list[str]:
+    """The whole `run_graph.py --duration 10` command (100 steps, bag, figures, summary), wall time."""
+    lines = ["## The whole command", "", "| run | `run_graph.py --duration 10` wall | its start-up to the first step |",
+             "|---|---|---|"]
+    for i in range(repeats):
+        out = Path(tempfile.mkdtemp(prefix="multiamc-bench-")) / "run"
+        start = time.perf_counter()
+        subprocess.run([sys.executable, str(_cli.ROOT / "scripts" / "run_graph.py"), "--duration", "10", "--out",
+                        str(out), "--domain-id", str(140 + i)], check=True, capture_output=True)
+        wall = time.perf_counter() - start
+        import json
+        startup = json.loads((out / "summary.json").read_text())["startup_s"]
+        lines.append(f"| {i + 1} | {wall:.2f} s | {startup:.2f} s |")
+    lines += ["", "Goals: the whole command ≤ 3 s; start-up ≤ 2 s.", ""]
+    return lines
 
 
 def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep_repeats: int) -> list[str]:
-    lines = ["## Node graph (separate processes, Cyclone DDS on loopback)", "",
+    lines = ["## Node graph (separate rclpy processes, Fast DDS on this host, recording on)", "",
              "| run | steps | wall | steps/s | start-up to first step | deadline misses | y→u latency p50 / p99 / max (ms) |",
              "|---|---|---|---|---|---|---|"]
     runs = [(f"lock-step, 1,000 steps (run {i + 1} of {lockstep_repeats})", "lockstep", {})
@@ -88,19 +125,20 @@ def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep
         lines.append(f"| {label} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
                      f"{result.startup_s:.2f} s | {rep['deadline_misses']} | "
                      f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} |")
-    lines += ["", "Goals: lock-step ≥ 1,000 steps/s; start-up ≤ 3 s; real-time at 0.1 s: 0 misses and p99 ≤ 5 ms; "
-              "at 10 ms: 0 misses (stretch).", ""]
+    lines += ["", "Goals: start-up ≤ 2 s; real-time at 0.1 s: 0 misses and p99 ≤ 5 ms; at 10 ms: 0 misses (stretch).",
+              ""]
     return lines
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default=str(_cli.DEFAULT_CONFIG))
-    parser.add_argument("--part", choices=("all", "in-process", "graph"), default="all")
+    parser.add_argument("--part", choices=("all", "in-process", "ring", "command", "graph"), default="all")
     parser.add_argument("--sample-runs", type=int, default=12, help="single runs timed for the per-run loop (default 12)")
     parser.add_argument("--realtime-s", type=float, default=300.0, help="real-time run at Ts = 0.1 s, seconds (default 300)")
     parser.add_argument("--fast-realtime-s", type=float, default=60.0, help="real-time run at Ts = 10 ms, seconds (default 60)")
     parser.add_argument("--lockstep-repeats", type=int, default=3, help="lock-step runs (the machine is noisy; default 3)")
+    parser.add_argument("--pairs", type=int, default=3, help="ring/graph pairs and whole-command runs (default 3)")
     parser.add_argument("--out", default=str(_cli.ROOT / "results" / "bench.md"))
     args = parser.parse_args(argv)
     config = _cli.load_config_or_exit(args.config)
@@ -109,9 +147,13 @@ def main(argv=None) -> int:
              f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}", ""]
     if args.part in ("all", "in-process"):
         lines += bench_in_process(config, args.sample_runs)
+    if args.part != "in-process" and not (_cli.ROOT / "ros2_ws" / "install" / "setup.bash").exists():
+        subprocess.run([str(_cli.ROOT / "scripts" / "build")], check=True)
+    if args.part in ("all", "ring"):
+        lines += bench_ring(args.config, args.pairs)
+    if args.part in ("all", "command"):
+        lines += bench_command(args.pairs)
     if args.part in ("all", "graph"):
-        if not (_cli.ROOT / "ros2_ws" / "install" / "setup.bash").exists():
-            subprocess.run([str(_cli.ROOT / "scripts" / "build")], check=True)
         lines += bench_graph(args.config, args.realtime_s, args.fast_realtime_s, args.lockstep_repeats)
     text = "\n".join(lines)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -39,8 +39,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     overrides = {"scenario.duration": args.minutes * 60}
     config = _cli.load_config_or_exit(args.config, overrides)
-    from orchestrator import Graph
-    graph = Graph(config, overrides, "realtime", "/soak", Path(tempfile.mkdtemp(prefix="multiamc-soak-")))
+    from multiamc_bringup.graph import Graph
+    graph = Graph(config, overrides, "realtime", "/soak", Path(tempfile.mkdtemp(prefix="multiamc-soak-")),
+                  _cli.ROOT / "ros2_ws" / "install")
     samples: dict[str, list[tuple[float, float]]] = {}
     done = threading.Event()
 

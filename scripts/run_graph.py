@@ -13,7 +13,7 @@ or 143 when interrupted.
 from __future__ import annotations
 
 if __name__ == "__main__":  # first of all, before the slow imports: signals stop the run cleanly
-    from multiamc_bringup.interrupts import Interrupts
+    from multiamc_bag.signals import Interrupts
     INTERRUPTS = Interrupts("run_graph.py").install()
 
 import json
@@ -150,7 +150,7 @@ def check_arguments(args) -> None:
 
 
 def main(argv=None, interrupts=None) -> int:
-    from multiamc_bringup.interrupts import Interrupts
+    from multiamc_bag.signals import Interrupts
     interrupts = interrupts or Interrupts("run_graph.py")
     parser = scenario_parser(__doc__)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")

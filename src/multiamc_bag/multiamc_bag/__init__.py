@@ -11,10 +11,10 @@ from .recover import recover
 
 _LAZY = {
     "BagError": ".storage", "BagRecorder": ".writer", "RecordedRun": ".reader", "check_complete": ".reader",
-    "install_close_on_signal": ".shutdown", "read_bag": ".reader", "run_metrics": ".reader",
+    "read_bag": ".reader", "run_metrics": ".reader",
 }
 
-__all__ = ["BagError", "BagRecorder", "RecordedRun", "check_complete", "install_close_on_signal", "read_bag",
+__all__ = ["BagError", "BagRecorder", "RecordedRun", "check_complete", "read_bag",
            "recover", "run_metrics"]
 
 

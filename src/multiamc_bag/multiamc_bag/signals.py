@@ -16,6 +16,7 @@ run_graph.py imports simulate.py, installs nothing.)
 from __future__ import annotations
 
 import atexit
+from contextlib import contextmanager
 import os
 import signal
 import sys
@@ -118,3 +119,64 @@ def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGT
         if keep_ignored and signal.getsignal(signum) is signal.SIG_IGN:
             continue
         signal.signal(signum, handler)
+
+
+class Interrupts:
+    """SIGINT/SIGTERM for a program that records a bag: stop wherever it is, never half-close the bag.
+
+    The first signal raises :class:`Interrupted` in the main thread, so the
+    ``finally`` blocks that stop processes and close the bag run; inside a
+    :meth:`protected` section (a bag write, closing the bag, writing a summary)
+    it waits until the section ends. Later signals never raise: they only set
+    :attr:`hurry`, to skip what is optional (figures). Unlike
+    :func:`exit_on_signals` there is no hard exit: the bag is always closed.
+    A SIGINT inherited ignored is handled too (``kill -INT`` must work). Install
+    from the main thread.
+    """
+
+    def __init__(self, prog: str):
+        self.prog = prog
+        self.signum: int | None = None
+        self.hurry = False
+        self._depth = 0
+        self._pending = False
+
+    def install(self) -> "Interrupts":
+        for signum in (signal.SIGINT, signal.SIGTERM):  # also a SIGINT inherited ignored: `kill -INT` must work
+            signal.signal(signum, self._handle)
+        return self
+
+    @property
+    def interrupted(self) -> bool:
+        return self.signum is not None
+
+    def _handle(self, signum, frame) -> None:
+        name = signal.Signals(signum).name
+        if self.signum is not None:
+            self.hurry = True
+            self._say(f"{name} again: skipping the figures; the nodes are stopped and the bag closed all the same")
+            return
+        self.signum = signum
+        self._say(f"interrupted by {name}: stopping the nodes and closing the bag")
+        if self._depth:
+            self._pending = True
+            return
+        raise Interrupted(signum)
+
+    def _say(self, text: str) -> None:
+        try:
+            print(f"{self.prog}: {text}", file=sys.stderr, flush=True)
+        except (OSError, ValueError):
+            pass
+
+    @contextmanager
+    def protected(self):
+        """A section a signal must not cut: the interruption is raised when it ends."""
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+            if not self._depth and self._pending:
+                self._pending = False
+                raise Interrupted(self.signum)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -86,7 +85,9 @@ class BagRecorder:
         Wall-clock seconds between chunks written to disk: a writer killed with
         SIGKILL loses at most about this much of the run (see recover.py).
 
-    Not thread-safe: call ``write`` from one thread (or under the caller's lock).
+    Not thread-safe: call ``write`` from one thread (or under the caller's lock). A program that
+    may be interrupted by a signal wraps writes and ``close`` in
+    :meth:`multiamc_bag.signals.Interrupts.protected`.
     """
 
     def __init__(self, path, namespace: str, sample_time: float, scenario: dict, *, qos_depth: int = 10,
@@ -109,8 +110,6 @@ class BagRecorder:
         self._topics: dict[str, tuple] = {}
         self._flush_interval = float(flush_interval_s)
         self._next_flush = time.monotonic() + self._flush_interval
-        self._busy = False
-        self._after_close: Callable[[], None] | None = None
 
     def _add_topic(self, topic: str) -> tuple:
         try:
@@ -150,18 +149,10 @@ class BagRecorder:
         if step < 0:
             raise ValueError(f"{self.path}: {topic}: step must be >= 0, got {step}")
         stamp = 0 if topic == HISTORY_TOPIC else int(step) * self._ts_ns
-        self._busy = True
-        try:
-            self._writer.write(connection, stamp, data)
-            if time.monotonic() >= self._next_flush:
-                flush_chunk(self._writer)
-                self._next_flush = time.monotonic() + self._flush_interval
-        finally:
-            self._busy = False
-        if self._after_close is not None:
-            then, self._after_close = self._after_close, None
-            self.close()
-            then()
+        self._writer.write(connection, stamp, data)
+        if time.monotonic() >= self._next_flush:
+            flush_chunk(self._writer)
+            self._next_flush = time.monotonic() + self._flush_interval
 
     def update_scenario(self, **fields) -> None:
         """Add what is known only at the end of a run (e.g. deadline misses) to the stored scenario."""
@@ -171,14 +162,6 @@ class BagRecorder:
         text = scenario_json(self.scenario)
         self._writer.set_custom_data(SCENARIO_KEY, text)
         write_atomically(self.path / SCENARIO_FILE, text + "\n")
-
-    def close_soon(self, then: Callable[[], None]) -> None:
-        """Close now, or right after the ``write`` in progress (for signal handlers); then call ``then``."""
-        if self._busy:
-            self._after_close = then
-        else:
-            self.close()
-            then()
 
     def close(self) -> None:
         """Finish the bag (index, metadata.yaml with ros_distro jazzy). Idempotent."""

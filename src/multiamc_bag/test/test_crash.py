@@ -114,7 +114,7 @@ def test_sigkill_then_recover(tmp_path, capsys):
     assert "already exists" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("signum, rc", [(signal.SIGTERM, -signal.SIGTERM), (signal.SIGINT, 130)])
+@pytest.mark.parametrize("signum, rc", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_closes_the_bag(tmp_path, signum, rc):
     bag = tmp_path / "bag"
     proc = start_writer(bag, "signals")

@@ -69,18 +69,3 @@ def test_bad_arguments(tmp_path):
     with pytest.raises(RuntimeError, match="closed"):
         rec.write("y", 0, 1.0)
 
-
-def test_signal_during_a_write_closes_after_it(tmp_path):
-    """close_soon from inside write (as a signal handler would run) keeps that message, then closes."""
-    called = []
-    rec = BagRecorder(tmp_path / "bag", "/m", 0.1, {"scheme": "appc", "steps": 1})
-
-    class Interrupting(float):
-        def __float__(self):
-            rec.close_soon(lambda: called.append(True))
-            return 2.5
-
-    rec.write("y", 0, Interrupting())
-    assert called == [True]
-    run = read_bag(tmp_path / "bag", complete=False)
-    assert run.y.tolist() == [2.5]

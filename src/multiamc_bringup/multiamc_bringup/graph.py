@@ -21,7 +21,7 @@ from multiamc_core.config import NODE_FIELDS
 from multiamc_graph.node import PARENT_ENV, middleware_defaults
 from multiamc_graph.topics import NODES, graph_topics
 
-from .interrupts import Interrupts
+from multiamc_bag.signals import Interrupts
 
 #: Package and executable of each node; started in this order (the plant starts the loop, so it goes last).
 EXECUTABLES = {"supervisor": ("multiamc_supervisor", "supervisor_node"),

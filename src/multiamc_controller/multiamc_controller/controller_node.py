@@ -61,9 +61,8 @@ class ControllerNode(GraphNode):
         self._run_ready_steps()
 
     def _on_y(self, msg, info) -> None:
-        k = self.y_steps.step(info)
+        k = self.step_of(self.y_steps, info)
         if k is None:
-            self.note_foreign("y", self.y_steps.foreign)
             return
         self.outputs[k] = (msg.data, time.monotonic())
         self._run_ready_steps()

@@ -117,12 +117,16 @@ class GraphNode(Node):
         name = self.resolve_topic_name(topic)
         return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(name)]
 
-    def note_foreign(self, topic: str, count: int) -> None:
-        """Log the first sample set aside on ``topic`` (see multiamc_graph.steps), naming its publishers."""
-        if count == 1:
+    def step_of(self, placement, info) -> int | None:
+        """The step of a sample on a single-writer topic (a SequenceSteps), or None for a stranger's sample,
+        whose first one is logged with the topic's publishers."""
+        k = placement.step(info)
+        if k is None and placement.foreign == 1:
+            topic = placement.topic
             self.get_logger().warning(
                 f"ignoring samples on {self.resolve_topic_name(topic)} that are not from the graph's publisher "
                 f"(publishers now: {', '.join(self.publishers_of(topic)) or 'none'})")
+        return k
 
     # -- ending -------------------------------------------------------------------------------------
     def fail(self, error: BaseException) -> None:

@@ -121,9 +121,8 @@ class PlantNode(GraphNode):
         self.plant.actuate(np.array([self.applied]))
 
     def _on_u(self, msg, info) -> None:
-        k = self.u_steps.step(info)
+        k = self.step_of(self.u_steps, info)
         if k is None:
-            self.note_foreign("u", self.u_steps.foreign)
             return
         self.inputs[k] = (msg.data, time.perf_counter())
         if self.lockstep and k == self.next_step - 1:

@@ -63,9 +63,8 @@ class SupervisorNode(GraphNode):
             self._run_ready_steps()
 
     def _on_y(self, msg, info) -> None:
-        k = self.y_steps.step(info)
+        k = self.step_of(self.y_steps, info)
         if k is None:
-            self.note_foreign("y", self.y_steps.foreign)
             return
         self.outputs[k] = msg.data
         if self.step is None:
@@ -73,9 +72,8 @@ class SupervisorNode(GraphNode):
         self._run_ready_steps()
 
     def _on_u(self, msg, info) -> None:
-        k = self.u_steps.step(info)
+        k = self.step_of(self.u_steps, info)
         if k is None:
-            self.note_foreign("u", self.u_steps.foreign)
             return
         self.inputs[k] = msg.data
         self._run_ready_steps()

@@ -50,6 +50,70 @@ DEFAULT_GRID_POINTS = 41  # per coordinate, the p ≥ 2 verification grid over �
 _POSITIVE = dict(rule="> 0", check=lambda v: v > 0)
 
 
+#: What each configuration field means (for the nodes' ROS parameter descriptions); ``*`` stands for an
+#: index (c1, c2, ... for candidates, t1, ... for Monte Carlo points, d0/n0, ... for polynomial rows).
+FIELD_DESCRIPTIONS = {
+    "sample_time": "sample time Ts (s)",
+    "plant_model.model": "plant family: two_cart (unknown stiffness), two_cart_mass (stiffness and mass), affine_tf",
+    "plant_model.mass": "cart mass M (kg)", "plant_model.mass1": "first cart's mass m1 (kg)",
+    "plant_model.mass2": "second cart's mass m2 (kg), nominal", "plant_model.stiffness": "spring stiffness k (N/m)",
+    "plant_model.friction": "viscous friction b (N s/m)",
+    "plant_model.omega": "Ω, the set of the unknown parameter: [lower, upper]",
+    "plant_model.omega.lower": "Ω's lower corner (one value per parameter)",
+    "plant_model.omega.upper": "Ω's upper corner (one value per parameter)",
+    "plant_model.parameters.names": "names of the unknown parameters θ_1..θ_p",
+    "plant_model.parameters.units": "units of the unknown parameters",
+    "plant_model.denominator.*": "a row of D0(z, θ) = D_0 + Σ θ_j D_j, descending powers of z",
+    "plant_model.numerator.*": "a row of N0(z, θ) = N_0 + Σ θ_j N_j, descending powers of z",
+    "subsets.lower": "lower ends of the subsets Ω_i, one per candidate",
+    "subsets.upper": "upper ends of the subsets Ω_i, one per candidate",
+    "subsets.lower.*": "lower corner of subset Ω_i", "subsets.upper.*": "upper corner of subset Ω_i",
+    "bank.design": "pole_placement (designed at the nominal points) or coefficients (given)",
+    "bank.nominal": "nominal θ_i of each candidate", "bank.nominal.*": "nominal θ_i of candidate i",
+    "bank.pole": "design pole: closed loop (z - pole)^(2n - 1) at each nominal point",
+    "bank.numerators.*": "S_i of candidate i (descending powers of z)",
+    "bank.denominators.*": "R_i of candidate i, monic (descending powers of z)",
+    "bank.accept_failed_checks": "run a bank that fails verification anyway",
+    "bank.printed_intervals.lower": "the paper's printed stability intervals, lower ends (for comparison only)",
+    "bank.printed_intervals.upper": "the paper's printed stability intervals, upper ends (for comparison only)",
+    "reference.low": "square-wave reference y_m, low level", "reference.high": "square-wave reference y_m, high level",
+    "reference.period": "square-wave reference y_m, period (s)",
+    "cases.*.noise_variance": "variance of the white input noise d",
+    "cases.*.noise_clip_sigma": "the noise is clipped to ± this many standard deviations",
+    "cases.*.input_delay": "unmodeled input delay τ (samples)",
+    "cases.*.signal": "switching signal: sum (14), max_average (15), max_average_warmup, forgetting",
+    "cases.*.normalisation": "n_d weight in m_s²: fixed (estimator.nd_weight) or delay_bound (derived from the delay)",
+    "cases.*.dead_zone": "dead zone: fixed (estimator.dead_zone) or relative (from the modelling-error bound)",
+    "cases.*.error_bound_delay": "assumed bound on the unmodeled delay (samples), for the derived options",
+    "cases.*.error_bound_noise": "assumed bound on the input noise, for the derived options",
+    "scenario.scheme": "multi-amc, amc or appc", "scenario.theta": "the true parameter θ* (within Ω)",
+    "scenario.case": "ideal or noisy", "scenario.seed": "seed of the initial state and the noise",
+    "scenario.duration": "run length (s)",
+    "monte_carlo.thetas.*": "a θ* of the Monte Carlo grid", "verification.grid_points": "grid points per axis of Ω",
+    "initial_state_range": "initial cart positions (m) and velocities (m/s) drawn from U[-r, r]",
+    "estimator.gain": "adaptation gain Γ (a number, or one per parameter)", "estimator.delta0": "δ0 of n_d",
+    "estimator.nd_weight": "weight w of n_d in m_s² = 1 + φᵀφ + w n_d",
+    "estimator.filter_pole": "root of Λp = filter_gain (z - filter_pole)^n", "estimator.filter_gain": "gain of Λp",
+    "estimator.dead_zone": "no update while |ε m_s| is below this (0: none)",
+    "switching.hysteresis": "hysteresis h of the switching logic", "switching.initial_index": "σ(0), 1-based",
+    "switching.warmup": "samples before (15)'s maximum starts", "switching.forgetting": "λ of the forgetting signal",
+    "multi_amc.initial_estimates": "θ_i(0) of each estimator (default: the subsets' midpoints)",
+    "amc.initial_estimate": "θ(0) of the single estimator (AMC, APPC)",
+    "appc.target_candidate": "APPC's target closed loop is this candidate's nominal one (1-based)",
+    "appc.target_theta": "... at this θ",
+}
+
+
+def describe_field(name: str) -> str:
+    """What a configuration field means (FIELD_DESCRIPTIONS), or a plain pointer when it is not listed."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):  # exact, then with an index part replaced by '*'
+        for candidate in (".".join(parts[:i]), ".".join(parts[:i - 1] + ["*"] + parts[i:])):
+            if candidate in FIELD_DESCRIPTIONS:
+                return FIELD_DESCRIPTIONS[candidate]
+    return f"configuration field {name} (see the scenario file)"
+
+
 class ConfigError(ValueError):
     """An invalid configuration: names the file, the field and the rule."""
 

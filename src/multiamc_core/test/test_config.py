@@ -65,3 +65,14 @@ def test_overrides_apply_and_are_validated():
 def test_shipped_files_load(config, printed_config):
     assert config.bank.size == 7 and config.steps == 1000
     assert printed_config.bank_design == "coefficients" and printed_config.accept_failed_checks
+
+
+@pytest.mark.parametrize("name", ["two_cart", "two_cart_robust", "two_cart_mass", "paper_as_printed"])
+def test_every_shipped_field_has_a_description(name):
+    """The nodes declare each field as a ROS parameter with this description."""
+    import yaml
+    from multiamc_core.config import _leaf_names, describe_field
+    doc = yaml.safe_load((CONFIG.parent / f"{name}.yaml").read_text())
+    fields = [f for body in doc.values() for f in _leaf_names(body["ros__parameters"])]
+    undescribed = [f for f in fields if describe_field(f).startswith("configuration field")]
+    assert fields and not undescribed

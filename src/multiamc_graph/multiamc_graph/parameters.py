@@ -13,7 +13,7 @@ import array
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
-from multiamc_core.config import Config, ConfigError, parse_sections, split_parameters
+from multiamc_core.config import Config, ConfigError, describe_field, parse_sections, split_parameters
 
 #: Process parameters (not scenario fields): default and description.
 PROCESS_PARAMETERS = {
@@ -74,7 +74,7 @@ def scenario_configuration(node, role: str) -> Config:
         if name in PROCESS_PARAMETERS or name in _RCLPY_PARAMETERS:
             continue
         fields[name] = _plain(parameter.value)
-        _describe(node, name, f"scenario field {name} (validated by multiamc_core.config)")
+        _describe(node, name, describe_field(name))
     source = f"parameters of {node.get_fully_qualified_name()}"
     if not fields:
         raise ConfigError(source, "(all)", "no scenario parameters: start the node with --params-file FILE")

@@ -2,7 +2,7 @@
 # the printed stability intervals Θ_i, Λp = ((z - 0.85)/0.15)^4 and the n_d
 # weight 1. It does NOT work: scripts/verify_bank.py shows that C1..C6
 # stabilise no θ and C7 only θ >= 2.49, and the printed estimator scaling
-# freezes adaptation (SPEC §1.2-1.3). Shipped so that anyone can check.
+# freezes adaptation (docs/algorithm.md §12). Shipped so that anyone can check.
 /**:
   ros__parameters:
     sample_time: 0.1            # Ts (s)

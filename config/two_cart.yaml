@@ -1,5 +1,5 @@
 # The project's default scenario: the paper's two-cart benchmark (eq. 20), with
-# the departures SPEC §1.2-1.3 requires because the printed example does not work:
+# the departures needed because the printed example does not work (docs/algorithm.md §12):
 #  - the bank is designed by pole placement at A* = (z - 0.85)^7 for the printed
 #    nominal stiffnesses (the printed Table 1 stabilises almost nothing);
 #  - Λp = (z - 0.85)^4 is monic (filter_gain 1, printed 0.15^-4) and the n_d

@@ -101,7 +101,7 @@ def parse_points(text: str, count: int, what: str) -> list:
 
 
 def require_verified_bank(config, accept: bool, delay: int = 0):
-    """Refuse a bank that fails SPEC §1.6 unless the file or the flag accepts it."""
+    """Refuse a bank that fails the checks of docs/algorithm.md §10 unless the file or the flag accepts it."""
     from multiamc_core.verification import verify_bank
     report = verify_bank(config, delay=delay)
     if report.ok:

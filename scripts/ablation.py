@@ -52,7 +52,7 @@ If no variant is eligible, the winner is chosen among those meeting 1 and 2 by t
 says that the criterion was not met.
 
 Departures are counted against the paper's Section 6 (`config/paper_as_printed.yaml`), one per knob that differs:
-bank design (printed coefficients; every variant here designs by pole placement, as SPEC §1.2 requires),
+bank design (printed coefficients; every variant here designs by pole placement, as the default configuration does (docs/algorithm.md §12)),
 design pole (≠ 0.85, the printed Λp root the default's A* uses), subsets Ω_i, Λp gain, n_d weight,
 ideal-case signal ((14) printed), noisy-case signal ((15) printed), dead zone (none printed),
 and (added with the variants of the noisy-case excursion, before their results were run through this criterion)

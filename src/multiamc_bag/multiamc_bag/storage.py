@@ -32,7 +32,7 @@ class BagError(Exception):
 
 
 def offered_qos(depth: int) -> Qos:
-    """The loop's QoS (SPEC §2.1): reliable, volatile, keep-last(``depth``)."""
+    """The loop's QoS (docs/graph.md): reliable, volatile, keep-last(``depth``)."""
     return Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE, QosDurability.VOLATILE, _INFINITE,
                _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
 

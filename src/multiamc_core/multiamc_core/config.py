@@ -124,7 +124,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class CaseConfig:
-    """One experimental case (SPEC §1.7)."""
+    """One experimental case (docs/algorithm.md §9)."""
 
     noise_variance: float
     noise_clip_sigma: float

@@ -1,4 +1,4 @@
-"""Run metrics of SPEC §1.7: RMS tracking error, convergence time, switches, divergence."""
+"""Run metrics (docs/algorithm.md §11): RMS tracking error, convergence time, switches, divergence."""
 from __future__ import annotations
 
 import numpy as np

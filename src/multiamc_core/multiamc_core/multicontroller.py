@@ -10,7 +10,7 @@ from .filters import DirectFormFilter, FilterBank
 
 
 class MixingMulticontroller:
-    """Output blending ``u = Σ β_i u_i``, ``u_i = -C_i(z) e`` (SPEC §1.2).
+    """Output blending ``u = Σ β_i u_i``, ``u_i = -C_i(z) e`` (docs/algorithm.md §6).
 
     Every candidate runs all the time on the same error e = y - y_m and keeps
     its own state (its own past u_i). The command is β, shape (B, N).
@@ -32,7 +32,7 @@ class MixingMulticontroller:
 
 
 class PolePlacementController:
-    """Adaptive pole placement: ``R(θ̂) u = -S(θ̂) e`` with D0(θ̂)R + N0(θ̂)S = χ (SPEC §1.5).
+    """Adaptive pole placement: ``R(θ̂) u = -S(θ̂) e`` with D0(θ̂)R + N0(θ̂)S = χ (docs/algorithm.md §8).
 
     Re-solved every step; the state is past u and past e, so the law stays
     well defined while its coefficients change. The command is θ̂, shape (B, p)

@@ -13,7 +13,7 @@ NOISE_BLOCK = 1024  # noise is drawn in blocks, so any run length gives the same
 
 @dataclass(frozen=True)
 class Disturbance:
-    """Clipped white input noise d and unmodeled input delay τ, per run (SPEC §1.7).
+    """Clipped white input noise d and unmodeled input delay τ, per run (docs/algorithm.md §9).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""The reference y_m: a square wave starting high (SPEC §1.7)."""
+"""The reference y_m: a square wave starting high (docs/algorithm.md §9)."""
 from __future__ import annotations
 
 import numpy as np

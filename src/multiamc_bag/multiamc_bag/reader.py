@@ -20,7 +20,7 @@ from multiamc_core.metrics import RMS_WINDOW_S, convergence_time, diverged, rms_
 from .storage import METADATA_FILE, SCENARIO_KEY, BagError, read_metadata
 from .writer import HISTORY_TOPIC, full_topic, sample_time_ns
 
-SCALAR_TOPICS = ("y", "u", "y_ref", "theta_sigma")
+SCALAR_TOPICS = ("y", "u", "y_ref", "theta_sigma")  # one message per step each (theta_sigma: p values)
 MAX_STEPS = 100_000_000  # a sanity bound: a step number beyond it is a corrupt log time, not a run
 
 
@@ -40,14 +40,19 @@ class RecordedRun:
         Ts (s).
     steps : int
         K = 1 + the last step recorded on any loop topic.
-    y, u, y_ref, theta_sigma : ndarray (K,)
-        Output (m), input (N), reference y_m (m), selected estimate θσ (N/m).
+    y, u, y_ref : ndarray (K,)
+        Output (m), input (N), reference y_m (m).
+    theta_sigma : ndarray (K, p)
+        Selected estimate θσ, its p components (p = 1: the stiffness in N/m).
+        A bag from before θ ∈ R^p (theta_sigma a std_msgs/Float64) reads as p = 1.
     beta : ndarray (K, N) or None
         Mixing weights; None for APPC.
     sigma : ndarray (K,) of int or None
         Selected estimator, 0-based; None for APPC.
-    performance, estimates : ndarray (K, M)
-        J_1..J_M and θ_1..θ_M from the diagnostics.
+    performance : ndarray (K, M)
+        J_1..J_M from the diagnostics.
+    estimates : ndarray (K, M, p)
+        θ_1..θ_M from the diagnostics (each θ_i its p values, row-major).
     diagnostics_k : ndarray (K,)
         The step number each diagnostics message carries.
     y_history : ndarray (n,) or None
@@ -83,6 +88,22 @@ class RecordedRun:
     @property
     def scheme(self) -> str:
         return self.scenario.get("scheme", "")
+
+    @property
+    def parameter_count(self) -> int:
+        """p, the number of unknown parameters."""
+        return self.theta_sigma.shape[1]
+
+    @property
+    def parameter_names(self) -> list[str] | None:
+        """The scenario's parameter names (None in a bag from before they were recorded)."""
+        return self.scenario.get("parameters")
+
+    @property
+    def theta_star(self) -> np.ndarray | None:
+        """θ* of the scenario as (p,), or None if not recorded."""
+        theta = self.scenario.get("theta")
+        return None if theta is None else np.atleast_1d(np.asarray(theta, dtype=float))
 
     def topic(self, name: str) -> str:
         """Absolute name of a relative topic of this run."""
@@ -164,9 +185,22 @@ def validate_scenario(scenario, where: str) -> dict:
     if "steps" in scenario and not (isinstance(scenario["steps"], int) and not isinstance(scenario["steps"], bool)
                                     and 0 <= scenario["steps"] <= MAX_STEPS):
         bad("steps", f"must be a whole number in 0..{MAX_STEPS}")
-    for key in ("theta",):
-        if scenario.get(key) is not None and not _number(scenario[key]):
-            bad(key, "must be a finite number")
+    theta = scenario.get("theta")
+    if theta is not None and not (_number(theta) or (isinstance(theta, list) and theta and all(map(_number, theta)))):
+        bad("theta", "must be a finite number or a non-empty list of finite numbers")
+    for key in ("parameters", "parameter_units"):
+        value = scenario.get(key)
+        if value is not None and not (isinstance(value, list) and value and all(isinstance(v, str) for v in value)):
+            bad(key, "must be a non-empty list of strings")
+    names = scenario.get("parameters")
+    if names is not None:
+        if isinstance(theta, list) and len(theta) != len(names):
+            bad("theta", f"must have one value per parameter ({len(names)}: {', '.join(names)})")
+        if _number(theta) and len(names) != 1:
+            bad("theta", f"must be a list of {len(names)} values (one per parameter)")
+        units = scenario.get("parameter_units")
+        if units is not None and len(units) != len(names):
+            bad("parameter_units", f"must have one unit per parameter ({len(names)})")
     for key in ("seed", "deadline_misses"):
         if scenario.get(key) is not None and not (isinstance(scenario[key], int) and not isinstance(scenario[key], bool)):
             bad(key, "must be a whole number")
@@ -208,6 +242,15 @@ def load_scenario(bag: Path) -> dict:
     return validate_scenario(scenario, f"{meta}: custom_data[{SCENARIO_KEY!r}]")
 
 
+def parameter_count(scenario: dict) -> int:
+    """p of a validated scenario: its number of parameter names; 1 for a bag from before they were recorded."""
+    names = scenario.get("parameters")
+    if names is not None:
+        return len(names)
+    theta = scenario.get("theta")
+    return len(theta) if isinstance(theta, list) else 1
+
+
 def _read_messages(bag: Path, scenario: dict, ts_ns: int) -> dict[str, tuple[list, list]]:
     """Per relative topic: (steps, decoded values) in bag order."""
     names = {full_topic(scenario["namespace"], t): t for t in (*SCALAR_TOPICS, "beta", "diagnostics", HISTORY_TOPIC, "/clock")}
@@ -228,6 +271,8 @@ def _read_messages(bag: Path, scenario: dict, ts_ns: int) -> dict[str, tuple[lis
                     msg = reader.deserialize(raw, connection.msgtype)
                     if topic == "/clock":
                         value = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+                    elif topic == "theta_sigma":  # p values; one (a Float64) in a bag from before θ ∈ R^p
+                        value = np.atleast_1d(msg.data)
                     else:
                         value = msg.data
                 except Exception as exc:  # a foreign type or a damaged payload
@@ -288,14 +333,23 @@ def read_bag(path, complete: bool = True) -> RecordedRun:
         except (TypeError, ValueError) as exc:
             raise BagError(f"{bag}: {full_topic(scenario['namespace'], topic)}: not numbers ({exc})") from None
 
+    p = parameter_count(scenario)
+    n_theta = width("theta_sigma")
+    if n_theta not in (None, p):
+        raise BagError(f"{bag}: {full_topic(scenario['namespace'], 'theta_sigma')}: {n_theta} values; expected "
+                       f"p = {p} (the scenario's parameters)")
+    try:
+        theta_sigma = _place(*msgs.get("theta_sigma", ([], [])), k, p)
+    except (TypeError, ValueError) as exc:
+        raise BagError(f"{bag}: {full_topic(scenario['namespace'], 'theta_sigma')}: not numbers ({exc})") from None
     n_beta = width("beta")
     beta = None if n_beta is None else _place(*msgs["beta"], k, n_beta)
     n_diag = width("diagnostics") or 2
-    if n_diag < 2 or n_diag % 2:
+    if n_diag < 2 or (n_diag - 2) % (1 + p):
         raise BagError(f"{bag}: {full_topic(scenario['namespace'], 'diagnostics')}: {n_diag} values; "
-                       "expected [k, σ, J_1..J_M, θ_1..θ_M]")
+                       f"expected [k, σ, J_1..J_M, θ_1..θ_M] with p = {p} values per θ_i (2 + M + M·p)")
     diag = _place(*msgs.get("diagnostics", ([], [])), k, n_diag)
-    m = (n_diag - 2) // 2
+    m = (n_diag - 2) // (1 + p)
     sigma = None
     if scenario["scheme"] != "appc":
         sigma = np.where(np.isfinite(diag[:, 1]), np.nan_to_num(diag[:, 1]) - 1, -1).astype(int)
@@ -306,8 +360,8 @@ def read_bag(path, complete: bool = True) -> RecordedRun:
         clock[np.asarray(msgs["/clock"][0], dtype=int)] = msgs["/clock"][1]
     run = RecordedRun(
         path=bag, scenario=scenario, sample_time=sample_time, steps=k,
-        y=scalar("y"), u=scalar("u"), y_ref=scalar("y_ref"), theta_sigma=scalar("theta_sigma"),
-        beta=beta, sigma=sigma, performance=diag[:, 2:2 + m], estimates=diag[:, 2 + m:],
+        y=scalar("y"), u=scalar("u"), y_ref=scalar("y_ref"), theta_sigma=theta_sigma,
+        beta=beta, sigma=sigma, performance=diag[:, 2:2 + m], estimates=diag[:, 2 + m:].reshape(k, m, p),
         diagnostics_k=diag[:, 0],
         y_history=None if history is None else np.asarray(history[1][-1], dtype=float),
         clock=clock,
@@ -433,6 +487,11 @@ def _finite(value):
     return value if math.isfinite(value) else None
 
 
+def _theta_value(theta):
+    """θσ of one step (p,) as metrics hold it: a float (or None) for p = 1, else a list of them."""
+    return _finite(theta[0]) if theta.size == 1 else [_finite(v) for v in theta]
+
+
 def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
     """The metrics of SPEC §1.7, computed as the in-process simulation does, over steps the bag holds.
 
@@ -449,7 +508,8 @@ def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
         complete (bool), steps_held (P: every loop topic held at steps 0..P-1),
         held_s (P·Ts), rms (m), convergence_s (s; None for APPC), switches
         (σ changes; None unless multi-amc), final_sigma (1-based; None for
-        APPC or not a valid σ), final_theta_sigma (N/m), diverged (bool or
+        APPC or not a valid σ), final_theta_sigma (N/m; p = 1 a float, p ≥ 2 a
+        list of p values, each None if not finite), diverged (bool or
         None). For an incomplete run also: rms_held and rms_held_s (the RMS
         over the steps of the 50 s window for which y and y_m are held, and
         their length in s; None if none), switches_held (σ changes within the
@@ -487,7 +547,7 @@ def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
         "convergence_s": _finite(convergence_time(run.beta[None, :n_run], ts)[0]) if whole_beta else None,
         "switches": switches(n_run) if p_diag == n_run else None,
         "final_sigma": sigma_at(n_run - 1) if p_diag == n_run else None,
-        "final_theta_sigma": _finite(run.theta_sigma[n_run - 1]) if n_run and p_theta == n_run else None,
+        "final_theta_sigma": _theta_value(run.theta_sigma[n_run - 1]) if n_run and p_theta == n_run else None,
         "diverged": diverged_held if p_y == n_run else (True if diverged_held else None),
     }
     if held.complete:
@@ -498,7 +558,7 @@ def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
         "rms_held_s": round(min(p_y, window) * ts, 9),
         "switches_held": switches(p_diag),
         "last_sigma": sigma_at(p - 1),
-        "last_theta_sigma": _finite(run.theta_sigma[p - 1]) if p else None,
+        "last_theta_sigma": _theta_value(run.theta_sigma[p - 1]) if p else None,
         "y_held_s": round(p_y * ts, 9),
         "diverged_held": diverged_held,
     })

@@ -1,25 +1,43 @@
 """Helpers of the multiamc_bag tests: record a simulated run as the orchestrator would."""
 import pathlib
 
+import numpy as np
+
 from multiamc_bag.writer import BagRecorder
 from multiamc_core.simulation import simulate
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / "config" / "two_cart.yaml"
+CONFIG_P2 = CONFIG.with_name("two_cart_mass.yaml")  # θ ∈ R^2, N = 12 candidates
 NAMESPACE = "/multiamc"
 THETA = 0.05
 SCHEMES = ("multi-amc", "amc", "appc")
 
 
+def run_theta(config):
+    """θ* of the runs recorded for ``config``: THETA for p = 1, the configuration's θ* (p,) for p ≥ 2."""
+    return THETA if config.parameter_count == 1 else config.theta_vector
+
+
 def scenario(config, scheme: str, steps: int) -> dict:
-    return {"scheme": scheme, "theta": THETA, "case": "ideal", "seed": 0, "steps": steps,
-            "mode": "lock-step", "config": str(CONFIG)}
+    """As Graph.scenario() stores it: θ* a float for p = 1, a list for p ≥ 2; the parameters' names."""
+    theta = run_theta(config)
+    return {"scheme": scheme, "theta": theta if config.parameter_count == 1 else [float(v) for v in theta],
+            "parameters": list(config.parameter_names), "case": "ideal", "seed": 0, "steps": steps,
+            "mode": "lock-step", "config": config.source}
+
+
+def candidates(tr, scheme: str) -> int:
+    """M, the number of estimators: one per candidate for Multi-AMC, one otherwise."""
+    return tr.beta.shape[2] if scheme == "multi-amc" else 1
 
 
 def diagnostics_row(tr, k: int) -> list[float]:
-    """[k, σ (1-based), J_1..J_M, θ_1..θ_M]; J and θ columns stand in as θσ (Trajectories lacks them)."""
-    m = 7 if tr.scheme == "multi-amc" else 1
+    """[k, σ (1-based), J_1..J_M, θ_1..θ_M] with each θ_i its p values; J and θ stand in from θσ
+    (Trajectories lacks them): J_j = θσ_1 + j, θ_j = θσ - j."""
+    m = candidates(tr, tr.scheme)
     sigma = 0 if tr.sigma is None else tr.sigma[0, k]
-    return [k, sigma + 1] + [tr.theta_sigma[0, k] + j for j in range(m)] + [tr.theta_sigma[0, k] - j for j in range(m)]
+    theta = tr.theta_sigma[0, k]
+    return [k, sigma + 1] + [theta[0] + j for j in range(m)] + [float(v) for j in range(m) for v in theta - j]
 
 
 def write_run(path, config, tr, *, skip=None, duplicate=None, history=(0.1, 0.2, 0.3, 0.4)) -> None:
@@ -37,7 +55,7 @@ def write_run(path, config, tr, *, skip=None, duplicate=None, history=(0.1, 0.2,
         for k in range(steps):
             put("/clock", k, round(k * ts * 1e9))
             put("y", k, tr.y[0, k])
-            put("theta_sigma", k, tr.theta_sigma[0, k])
+            put("theta_sigma", k, tr.theta_sigma[0, k])  # (p,)
             if tr.beta is not None:
                 put("beta", k, tr.beta[0, k])
             put("diagnostics", k, diagnostics_row(tr, k))
@@ -46,4 +64,4 @@ def write_run(path, config, tr, *, skip=None, duplicate=None, history=(0.1, 0.2,
 
 
 def short_trajectories(config, scheme="multi-amc", steps=40):
-    return simulate(config, scheme, [THETA], ["ideal"], [0], steps=steps)
+    return simulate(config, scheme, np.atleast_2d(run_theta(config)), ["ideal"], [0], steps=steps)

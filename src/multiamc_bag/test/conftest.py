@@ -1,6 +1,7 @@
+import numpy as np
 import pytest
 
-from bag_recording import CONFIG, SCHEMES, THETA, write_run
+from bag_recording import CONFIG, CONFIG_P2, SCHEMES, THETA, write_run
 from multiamc_core.config import load_config
 from multiamc_core.simulation import simulate
 
@@ -22,4 +23,25 @@ def bags(tmp_path_factory, config, trajectories):
     for scheme, tr in trajectories.items():
         out[scheme] = root / scheme
         write_run(out[scheme], config, tr)
+    return out
+
+
+@pytest.fixture(scope="session")
+def config_p2():
+    """config/two_cart_mass.yaml: θ ∈ R^2, N = 12 candidates."""
+    return load_config(CONFIG_P2)
+
+
+@pytest.fixture(scope="session")
+def trajectories_p2(config_p2):
+    return {s: simulate(config_p2, s, np.atleast_2d(config_p2.theta_vector), ["ideal"], [0]) for s in SCHEMES}
+
+
+@pytest.fixture(scope="session")
+def bags_p2(tmp_path_factory, config_p2, trajectories_p2):
+    root = tmp_path_factory.mktemp("bags_p2")
+    out = {}
+    for scheme, tr in trajectories_p2.items():
+        out[scheme] = root / scheme
+        write_run(out[scheme], config_p2, tr)
     return out

@@ -6,9 +6,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-TYPES = {"/clock": "rosgraph_msgs/msg/Clock", "/multiamc/beta": "std_msgs/msg/Float64MultiArray",
-         "/multiamc/diagnostics": "std_msgs/msg/Float64MultiArray", "/multiamc/y_history": "std_msgs/msg/Float64MultiArray",
-         **{f"/multiamc/{t}": "std_msgs/msg/Float64" for t in ("y", "u", "y_ref", "theta_sigma")}}
+TYPES = {"/clock": "rosgraph_msgs/msg/Clock",
+         **{f"/multiamc/{t}": "std_msgs/msg/Float64MultiArray" for t in ("beta", "diagnostics", "y_history", "theta_sigma")},
+         **{f"/multiamc/{t}": "std_msgs/msg/Float64" for t in ("y", "u", "y_ref")}}
 
 
 def values(msg):

@@ -1,4 +1,5 @@
-"""(a) A bag written from an in-process simulation reads back exactly, with the same metrics."""
+"""(a) A bag written from an in-process simulation reads back exactly, with the same metrics (p = 1 and p = 2)."""
+import json
 import math
 
 import numpy as np
@@ -9,32 +10,48 @@ from multiamc_bag import BagRecorder, read_bag, run_metrics
 from multiamc_bag.storage import SCENARIO_FILE
 
 
+@pytest.fixture(params=["p1", "p2"])
+def recorded(request):
+    """(config, trajectories, bags) of config/two_cart.yaml (p = 1, N = 7) or config/two_cart_mass.yaml (p = 2, N = 12)."""
+    suffix = "" if request.param == "p1" else "_p2"
+    return tuple(request.getfixturevalue(name + suffix) for name in ("config", "trajectories", "bags"))
+
+
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_arrays_equal_the_trajectories(scheme, bags, trajectories, config):
+def test_arrays_equal_the_trajectories(scheme, recorded):
+    config, trajectories, bags = recorded
     tr = trajectories[scheme]
+    p = config.parameter_count
     run = read_bag(bags[scheme])
     steps = tr.y.shape[1]
     assert run.steps == steps and run.sample_time == config.sample_time
     assert run.scenario == {**scenario(config, scheme, steps), "namespace": NAMESPACE, "sample_time": config.sample_time}
-    for name in ("y", "u", "y_ref", "theta_sigma"):
+    assert run.parameter_count == p and run.parameter_names == list(config.parameter_names)
+    np.testing.assert_array_equal(run.theta_star, config.theta_vector if p > 1 else [0.05])
+    for name in ("y", "u", "y_ref"):
         np.testing.assert_array_equal(getattr(run, name), getattr(tr, name)[0], err_msg=name)
+    assert run.theta_sigma.shape == (steps, p)
+    np.testing.assert_array_equal(run.theta_sigma, tr.theta_sigma[0])
     if scheme == "appc":
         assert run.beta is None and run.sigma is None
     else:
         np.testing.assert_array_equal(run.beta, tr.beta[0])
         np.testing.assert_array_equal(run.sigma, tr.sigma[0])
     rows = np.array([diagnostics_row(tr, k) for k in range(steps)])
-    m = (rows.shape[1] - 2) // 2
-    assert m == (7 if scheme == "multi-amc" else 1)
+    m = (7 if p == 1 else 12) if scheme == "multi-amc" else 1
+    assert rows.shape[1] == 2 + m + m * p
+    assert run.performance.shape == (steps, m) and run.estimates.shape == (steps, m, p)
     np.testing.assert_array_equal(run.performance, rows[:, 2:2 + m])
-    np.testing.assert_array_equal(run.estimates, rows[:, 2 + m:])
+    np.testing.assert_array_equal(run.estimates, rows[:, 2 + m:].reshape(steps, m, p))
+    np.testing.assert_array_equal(run.estimates[:, -1], tr.theta_sigma[0] - (m - 1))  # θ_M: its p values in a row
     np.testing.assert_array_equal(run.y_history, [0.1, 0.2, 0.3, 0.4])
     np.testing.assert_array_equal(run.clock, np.arange(steps) * 100_000_000)
     np.testing.assert_array_equal(run.time, tr.time)
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
-def test_metrics_equal_the_in_process_ones(scheme, bags, trajectories):
+def test_metrics_equal_the_in_process_ones(scheme, recorded):
+    config, trajectories, bags = recorded
     tr = trajectories[scheme]
     expected = {k: v[0].item() for k, v in tr.metrics().items()}
     got = run_metrics(read_bag(bags[scheme]))
@@ -45,8 +62,13 @@ def test_metrics_equal_the_in_process_ones(scheme, bags, trajectories):
         else:
             assert got[key] == expected[key], key
     assert got["diverged"] is bool(expected["diverged"]) is False
-    assert got["final_theta_sigma"] == tr.theta_sigma[0, -1]
+    if config.parameter_count == 1:  # a float, as before θ ∈ R^p
+        assert type(got["final_theta_sigma"]) is float and got["final_theta_sigma"] == tr.theta_sigma[0, -1, 0]
+    else:
+        assert got["final_theta_sigma"] == tr.theta_sigma[0, -1].tolist()
+        assert all(type(v) is float for v in got["final_theta_sigma"])
     assert got["final_sigma"] == (None if tr.sigma is None else tr.sigma[0, -1] + 1)
+    json.dumps(got, allow_nan=False)
 
 
 def test_scenario_sidecar_and_no_overwrite(bags, config):

@@ -9,6 +9,11 @@ runs) -- and draw the paper's figures (y vs y_m, θσ(t), β_1..β_4 and β_5..�
 for each θ* and case, with the bags of that scenario overlaid (Multi-AMC solid,
 AMC dash-dotted, APPC dashed).
 
+With θ ∈ R^p (p ≥ 2, the scenario's "parameters"), θ* and θσ are printed as
+tuples of their p components (in the order of the parameters, named on a line
+of their own), the JSON has them as lists, θσ(t) is drawn one panel per
+component, and for more than 8 candidates β is drawn as a heat map.
+
 An incomplete bag (a recovered one, a run that was stopped, a missing sample)
 is analysed over the steps it holds: the output says it is incomplete and where
 it ends, the RMS over the first 50 s is given only if all those steps are
@@ -68,21 +73,33 @@ def strict(value):
     return value
 
 
+def show_theta(value, fmt="{:.4g}", unit=" N/m"):
+    """θ* or θσ: one number with ``unit`` (p = 1), or a tuple of its p components (p ≥ 2; each n/a if missing)."""
+    if isinstance(value, (list, tuple)):
+        return "(" + ", ".join(show(v, fmt) for v in value) + ")"
+    return show(value, fmt, unit)
+
+
 def summary(run, metrics: dict, held) -> str:
     s = run.scenario
     ts = run.sample_time
+    theta = show_theta(s.get("theta"), "{}") if isinstance(s.get("theta"), list) else f"{show(s.get('theta'), '{}')} N/m"
     lines = [
         f"{run.path}",
-        f"  scheme {s.get('scheme')}, θ* = {show(s.get('theta'), '{}')} N/m, case {show(s.get('case'), '{}')}, "
+        f"  scheme {s.get('scheme')}, θ* = {theta}, case {show(s.get('case'), '{}')}, "
         f"seed {show(s.get('seed'), '{}')}, {held.expected_steps} steps of {ts:g} s, mode {s.get('mode', 'n/a')}",
     ]
+    if run.parameter_count > 1:
+        names = s.get("parameters") or [f"θ_{j + 1}" for j in range(run.parameter_count)]
+        units = s.get("parameter_units")
+        lines.append(f"  parameters θ = ({', '.join(names if units is None else (f'{n} in {u}' for n, u in zip(names, units)))})")
     if metrics["complete"]:
         lines += [
             f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'], unit=' m')}",
             f"  convergence to final controller    : {show(metrics['convergence_s'], unit=' s')}",
             f"  switches of σ                      : {show(metrics['switches'], '{}')}",
             f"  final σ, θσ                        : {show(metrics['final_sigma'], '{}')}, "
-            f"{show(metrics['final_theta_sigma'], unit=' N/m')}",
+            f"{show_theta(metrics['final_theta_sigma'])}",
             f"  diverged                           : {'YES' if metrics['diverged'] else 'no'}",
         ]
     else:
@@ -112,12 +129,12 @@ def summary(run, metrics: dict, held) -> str:
         if metrics["switches"] is None and s.get("scheme") == "multi-amc":
             switches = needs_end + ("" if metrics["switches_held"] is None
                                     else f"; {metrics['switches_held']} within the diagnostics held")
-        final = f"{show(metrics['final_sigma'], '{}')}, {show(metrics['final_theta_sigma'], unit=' N/m')}"
+        final = f"{show(metrics['final_sigma'], '{}')}, {show_theta(metrics['final_theta_sigma'])}"
         if metrics["final_sigma"] is None and metrics["final_theta_sigma"] is None:
             final = "n/a (the run's last step is missing)"
         if p:
             final += (f"; at the last step every topic holds, {p - 1} (t = {(p - 1) * ts:g} s): "
-                      f"σ {show(metrics['last_sigma'], '{}')}, θσ {show(metrics['last_theta_sigma'], unit=' N/m')}")
+                      f"σ {show(metrics['last_sigma'], '{}')}, θσ {show_theta(metrics['last_theta_sigma'])}")
         if metrics["diverged"] is None:
             diverged = f"not within the {metrics['y_held_s']:g} s of y held (n/a after)"
         else:
@@ -179,7 +196,8 @@ def main(argv=None) -> int:
                                           "figures folder (the default of --out)")
         groups = defaultdict(list)
         for run in runs:
-            groups[(run.scenario.get("theta"), run.scenario.get("case"))].append(run)
+            theta = run.scenario.get("theta")
+            groups[(tuple(theta) if isinstance(theta, list) else theta, run.scenario.get("case"))].append(run)
         for group in groups.values():
             for path in plot_runs(group, out):
                 print(f"figure {path}")

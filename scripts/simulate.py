@@ -54,14 +54,23 @@ def scenario_overrides(args) -> dict:
 
 
 def format_metrics(config, metrics: dict) -> str:
-    """One-screen summary of a run's metrics."""
+    """One-screen summary of a run's metrics.
+
+    For p = 1 θ* carries its unit and θσ is one number; for p ≥ 2 both are
+    tuples in the order of the config's parameters, named (with their units)
+    on a line of their own.
+    """
     def show(value, unit=""):
         return "n/a" if value is None or value != value else f"{value:.4g}{unit}"
     final = metrics.get("final_theta_sigma")
-    final = "(" + ", ".join(show(v) for v in final) + ")" if isinstance(final, list) else show(final)
+    final = "(" + ", ".join(show(v) for v in final) + ")" if isinstance(final, (list, tuple)) else show(final)
     lines = [
         f"scheme {config.scheme}, θ* = {_theta(config)}, case {config.case}, seed {config.seed}, "
         f"{config.steps} steps of {config.sample_time:g} s",
+    ]
+    if config.parameter_count > 1:
+        lines.append(f"  parameters θ = ({', '.join(f'{n} in {u}' for n, u in zip(config.parameter_names, config.parameter_units))})")
+    lines += [
         f"  RMS of y - y_m over the first 50 s : {show(metrics['rms'])} m",
         f"  convergence to final controller    : {show(metrics['convergence_s'], ' s')}",
         f"  switches of σ                      : {show(metrics['switches'])}",
@@ -75,7 +84,7 @@ def _theta(config) -> str:
     """θ* with its unit for one parameter, as a tuple for several."""
     if config.parameter_count == 1:
         return f"{config.theta:g} {config.parameter_units[0]}"
-    return "(" + ", ".join(f"{v:g}" for v in config.theta) + ")"
+    return "(" + ", ".join(f"{v:g}" for v in config.theta_vector) + ")"
 
 
 def run_metrics(trajectories) -> dict:

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = ROOT / "scripts"
 BAG_TESTS = ROOT / "src" / "multiamc_bag" / "test"
 sys.path.insert(0, str(BAG_TESTS))
-from bag_recording import CONFIG, short_trajectories, write_run  # noqa: E402
+from bag_recording import CONFIG, CONFIG_P2, short_trajectories, write_run  # noqa: E402
 
 PYTHON = sys.executable
 UNSOURCED = {k: v for k, v in os.environ.items()
@@ -154,6 +154,52 @@ def test_only_good_bags_exit_0(good_bag, tmp_path):
     done = script("analyze_bag.py", good_bag, "--out", tmp_path / "figs")
     assert done.returncode == 0, done.stderr
     assert len(list((tmp_path / "figs").glob("*.png"))) == 4
+    assert "  final σ, θσ                        : " in done.stdout and " N/m\n" in done.stdout
+    assert "parameters θ" not in done.stdout  # p = 1: as before θ ∈ R^p
+
+
+def test_two_parameter_bags(tmp_path):
+    """config/two_cart_mass.yaml (p = 2, N = 12): θ* and θσ as tuples, lists in the JSON, a β heat map."""
+    from multiamc_core.config import load_config
+    config = load_config(CONFIG_P2)
+    bags = []
+    for scheme in ("multi-amc", "appc"):
+        bags.append(tmp_path / scheme)
+        write_run(bags[-1], config, short_trajectories(config, scheme, steps=120))
+    done = script("analyze_bag.py", *bags, "--out", tmp_path / "figs", "--json", tmp_path / "a.json")
+    assert done.returncode == 0, done.stderr
+    no_traceback(done)
+    assert done.stdout.count("θ* = (0.375, 0.125), case ideal") == 2
+    assert done.stdout.count("  parameters θ = (k(1/m1+1/m2), k/(m1 m2))\n") == 2
+    finals = [line.split(": ", 1)[1] for line in done.stdout.splitlines() if line.startswith("  final σ, θσ")]
+    assert len(finals) == 2 and all(f.split(", ", 1)[1].startswith("(") and "N/m" not in f for f in finals)
+    report = strict_json(tmp_path / "a.json")
+    for entry in report:
+        assert entry["scenario"]["theta"] == [0.375, 0.125]
+        assert entry["scenario"]["parameters"] == list(config.parameter_names)
+        theta = entry["metrics"]["final_theta_sigma"]
+        assert isinstance(theta, list) and len(theta) == 2 and all(isinstance(v, float) for v in theta)
+    assert sorted(p.name for p in (tmp_path / "figs").glob("*.png")) == [
+        "theta0.375_0.125_ideal_beta_map.png", "theta0.375_0.125_ideal_output.png", "theta0.375_0.125_ideal_theta.png"]
+
+
+def test_format_metrics_p1_unchanged_and_p2_tuples():
+    sys.path.insert(0, str(SCRIPTS))
+    from simulate import format_metrics
+
+    from multiamc_core.config import load_config
+    metrics = {"rms": 0.60553, "convergence_s": 1.3, "switches": 1, "final_sigma": 1, "diverged": False}
+    one = format_metrics(load_config(CONFIG), {**metrics, "final_theta_sigma": 0.049999})
+    assert one == ("scheme multi-amc, θ* = 0.05 N/m, case ideal, seed 0, 1000 steps of 0.1 s\n"
+                   "  RMS of y - y_m over the first 50 s : 0.6055 m\n"
+                   "  convergence to final controller    : 1.3 s\n"
+                   "  switches of σ                      : 1\n"
+                   "  final σ, θσ                        : 1, 0.05\n"
+                   "  diverged                           : no")
+    two = format_metrics(load_config(CONFIG_P2), {**metrics, "final_theta_sigma": [0.37501, None]})
+    assert two.splitlines()[0] == "scheme multi-amc, θ* = (0.375, 0.125), case ideal, seed 0, 1000 steps of 0.1 s"
+    assert two.splitlines()[1] == "  parameters θ = (k(1/m1+1/m2) in 1/s², k/(m1 m2) in 1/(kg s²))"
+    assert two.splitlines()[5] == "  final σ, θσ                        : 1, (0.375, n/a)"
 
 
 # --- recovery that works ---------------------------------------------------------------------------

@@ -1,8 +1,12 @@
 """(c) check_complete names the topic and the first bad step."""
+import json
+
+import numpy as np
 import pytest
 from bag_recording import short_trajectories, write_run
 
-from multiamc_bag import BagError, check_complete, read_bag
+from multiamc_bag import BagError, check_complete, read_bag, run_metrics
+from multiamc_bag.reader import completeness
 
 
 @pytest.fixture(scope="module")
@@ -47,9 +51,44 @@ def test_wrong_clock_or_diagnostics_step(tmp_path, bad, message):
     with BagRecorder(tmp_path / "bag", "/multiamc", 0.1, {"scheme": "appc", "steps": 3, "mode": "lock-step"}) as rec:
         rec.write("y_history", 0, [0.0])
         for k in range(3):
-            for topic in ("y", "u", "y_ref", "theta_sigma"):
+            for topic in ("y", "u", "y_ref"):
                 rec.write(topic, k, 0.0)
+            rec.write("theta_sigma", k, [0.0])
             rec.write("/clock", k, 123 if (bad, k) == ("clock", 2) else k * 100_000_000)
             rec.write("diagnostics", k, [7 if (bad, k) == ("diagnostics", 2) else k, 1, 0.0, 0.5])
     with pytest.raises(BagError, match=message):
         read_bag(tmp_path / "bag")
+
+
+# --- θ ∈ R^2 (config/two_cart_mass.yaml) -------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def short_p2(config_p2):
+    return short_trajectories(config_p2, steps=40)
+
+
+@pytest.mark.parametrize("topic", ["theta_sigma", "diagnostics"])
+def test_missing_step_p2(tmp_path, config_p2, short_p2, topic):
+    write_run(tmp_path / "bag", config_p2, short_p2, skip=(topic, 17))
+    with pytest.raises(BagError, match=f"/multiamc/{topic}: step 17 missing"):
+        read_bag(tmp_path / "bag")
+    run = read_bag(tmp_path / "bag", complete=False)
+    assert run.theta_sigma.shape == (40, 2) and run.estimates.shape == (40, 12, 2)
+    row = run.theta_sigma[17] if topic == "theta_sigma" else run.estimates[17]
+    assert np.isnan(row).all()
+    held = completeness(run)
+    assert not held.complete and held.held_steps == 17
+    m = run_metrics(run, held)
+    if topic == "theta_sigma":  # the final θσ needs θσ to the end of the run...
+        assert m["final_theta_sigma"] is None
+    else:  # ...which a diagnostics gap leaves whole
+        assert m["final_theta_sigma"] == short_p2.theta_sigma[0, -1].tolist()
+    assert m["last_theta_sigma"] == short_p2.theta_sigma[0, 16].tolist()  # at the last step every topic holds
+    json.dumps(m, allow_nan=False)
+
+
+def test_complete_short_run_passes_p2(tmp_path, config_p2, short_p2):
+    write_run(tmp_path / "bag", config_p2, short_p2)
+    run = read_bag(tmp_path / "bag")
+    check_complete(run)
+    assert completeness(run).complete and run_metrics(run)["final_theta_sigma"] == short_p2.theta_sigma[0, -1].tolist()

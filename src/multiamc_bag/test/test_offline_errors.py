@@ -119,6 +119,18 @@ def test_metadata_not_utf8(tmp_path, good_bag):
     (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "steps": 1.5}), r"'steps' must be"),
     (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "theta": "big"}),
      r"'theta' must be a finite number"),
+    (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "theta": [0.1, "x"]}),
+     r"'theta' must be a finite number or a non-empty list of finite numbers, got \[0.1, 'x'\]"),
+    (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "theta": []}),
+     r"'theta' must be a finite number or a non-empty list"),
+    (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "parameters": "k"}),
+     r"'parameters' must be a non-empty list of strings"),
+    (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "theta": [0.1, 0.2],
+                 "parameters": ["k"]}), r"'theta' must have one value per parameter \(1: k\)"),
+    (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "theta": 0.1,
+                 "parameters": ["a", "b"]}), r"'theta' must be a list of 2 values"),
+    (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "parameters": ["a", "b"],
+                 "parameter_units": ["m"]}), r"'parameter_units' must have one unit per parameter \(2\)"),
     (json.dumps({"sample_time": 0.1, "namespace": "/multiamc", "scheme": "amc", "restarts": "x"}),
      r"'restarts' must be a list of strings"),
 ])
@@ -128,6 +140,27 @@ def test_bad_scenario_in_custom_data(tmp_path, good_bag, text, message):
     with pytest.raises(BagError, match=message) as err:
         read_bag(bag)
     assert "metadata.yaml" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_theta_sigma_of_another_length_than_the_parameters(tmp_path, good_bag):
+    """A p = 1 recording whose scenario claims two parameters: θσ has 1 value, not p = 2."""
+    bag = copy_bag(good_bag, tmp_path / "bag")
+    scenario = {**load_scenario(good_bag), "theta": [0.05, 1.0], "parameters": ["a", "b"]}
+    set_scenario(bag, json.dumps(scenario))
+    with pytest.raises(BagError, match=r"/multiamc/theta_sigma: 1 values; expected p = 2 \(the scenario's parameters\)"):
+        read_bag(bag, complete=False)
+
+
+def test_diagnostics_not_laid_out_for_p(tmp_path):
+    """p = 2 but diagnostics of 2 + M + M values (a p = 1 layout, M = 7): not [k, σ, J_1..J_M, θ_1..θ_M]."""
+    from multiamc_bag import BagRecorder
+    with BagRecorder(tmp_path / "bag", "/m", 0.1, {"scheme": "amc", "steps": 1, "theta": [1.0, 2.0],
+                                                   "parameters": ["a", "b"]}) as rec:
+        rec.write("theta_sigma", 0, [1.0, 2.0])
+        rec.write("diagnostics", 0, [0, 1] + [0.0] * 14)
+    with pytest.raises(BagError, match=r"/m/diagnostics: 16 values; expected \[k, σ, J_1..J_M, θ_1..θ_M\] with "
+                                       r"p = 2 values per θ_i \(2 \+ M \+ M·p\)"):
+        read_bag(tmp_path / "bag", complete=False)
 
 
 @pytest.mark.parametrize("text", ["- a list\n", "rosbag2_bagfile_information: 5\n", "a: [unclosed\n"])

@@ -5,10 +5,11 @@ sim time of its step, ``k * Ts_ns`` integer nanoseconds (``Ts_ns = round(Ts * 1e
 as ``ros2 bag record --use-sim-time`` would; ``y_history`` is stamped 0. So each
 recorded sample is placed at its step k = log_time_ns / Ts_ns exactly.
 
-Topics (``NS`` = the namespace): ``NS/y``, ``NS/u``, ``NS/y_ref``, ``NS/theta_sigma``
-(std_msgs/msg/Float64); ``NS/beta``, ``NS/diagnostics`` = [k, σ (1-based), J_1..J_M,
-θ_1..θ_M], ``NS/y_history`` = y(-1..-n) (std_msgs/msg/Float64MultiArray, empty
-layout); ``/clock`` (rosgraph_msgs/msg/Clock). The scenario is stored as JSON in
+Topics (``NS`` = the namespace; types from the graph's topic table): ``NS/y``, ``NS/u``,
+``NS/y_ref`` (std_msgs/msg/Float64); ``NS/theta_sigma`` (θσ, p values), ``NS/beta``,
+``NS/diagnostics`` = [k, σ (1-based), J_1..J_M, θ_1..θ_M] (each θ_i its p values),
+``NS/y_history`` = y(-1..-n) (std_msgs/msg/Float64MultiArray, empty layout);
+``/clock`` (rosgraph_msgs/msg/Clock). The scenario is stored as JSON in
 ``metadata.yaml`` ``custom_data['multiamc_scenario']`` (and in ``scenario.json``).
 """
 from __future__ import annotations
@@ -132,7 +133,7 @@ class BagRecorder:
         step : int
             Step k >= 0 of the message; it is stamped k·Ts (``y_history``: always 0).
         value : float, sequence of float, or int
-            Float64 topics: a float; arrays: the data (N,); '/clock': the sim time in ns.
+            Float64 topics: a float; arrays: the data (N,) (``theta_sigma``: (p,)); '/clock': the sim time in ns.
         """
         if self._writer is None:
             raise RuntimeError(f"{self.path}: recorder is closed")

@@ -44,7 +44,9 @@ class RecordedRun:
         Output (m), input (N), reference y_m (m).
     theta_sigma : ndarray (K, p)
         Selected estimate θσ, its p components (p = 1: the stiffness in N/m).
-        A bag from before θ ∈ R^p (theta_sigma a std_msgs/Float64) reads as p = 1.
+        p is the number of the scenario's ``parameters`` (or of its θ* list);
+        where it names neither, the length of the θσ messages. A bag from
+        before θ ∈ R^p (theta_sigma a std_msgs/Float64) reads as p = 1.
     beta : ndarray (K, N) or None
         Mixing weights; None for APPC.
     sigma : ndarray (K,) of int or None
@@ -242,13 +244,14 @@ def load_scenario(bag: Path) -> dict:
     return validate_scenario(scenario, f"{meta}: custom_data[{SCENARIO_KEY!r}]")
 
 
-def parameter_count(scenario: dict) -> int:
-    """p of a validated scenario: its number of parameter names; 1 for a bag from before they were recorded."""
+def parameter_count(scenario: dict) -> int | None:
+    """p of a validated scenario: its number of parameter names, else the length of a θ* list; None if it says
+    neither (a bag from before θ ∈ R^p, where p = 1, or one written without them)."""
     names = scenario.get("parameters")
     if names is not None:
         return len(names)
     theta = scenario.get("theta")
-    return len(theta) if isinstance(theta, list) else 1
+    return len(theta) if isinstance(theta, list) else None
 
 
 def _read_messages(bag: Path, scenario: dict, ts_ns: int) -> dict[str, tuple[list, list]]:
@@ -333,8 +336,8 @@ def read_bag(path, complete: bool = True) -> RecordedRun:
         except (TypeError, ValueError) as exc:
             raise BagError(f"{bag}: {full_topic(scenario['namespace'], topic)}: not numbers ({exc})") from None
 
-    p = parameter_count(scenario)
     n_theta = width("theta_sigma")
+    p = parameter_count(scenario) or n_theta or 1  # a scenario that does not say: θσ's length (1 in an old bag)
     if n_theta not in (None, p):
         raise BagError(f"{bag}: {full_topic(scenario['namespace'], 'theta_sigma')}: {n_theta} values; expected "
                        f"p = {p} (the scenario's parameters)")

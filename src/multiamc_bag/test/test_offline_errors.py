@@ -372,3 +372,18 @@ def test_signal_helper_imports_nothing_heavy():
             "if m in sys.modules]; print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
+
+
+def test_p_from_theta_sigma_when_the_scenario_does_not_say(tmp_path):
+    """No 'parameters' and no θ* list: p is the length of θσ (old p = 1 bags: 1)."""
+    from multiamc_bag import BagRecorder
+    with BagRecorder(tmp_path / "bag", "/m", 0.1, {"scheme": "appc", "steps": 2}) as rec:
+        rec.write("y_history", 0, [0.0])
+        for k in range(2):
+            for topic in ("y", "u", "y_ref"):
+                rec.write(topic, k, 0.5)
+            rec.write("theta_sigma", k, [k, 2.0 * k, 3.0])
+            rec.write("diagnostics", k, [k, 1, 0.0, 0.1, 0.2, 0.3])
+    run = read_bag(tmp_path / "bag", complete=False)
+    assert run.parameter_count == 3 and run.theta_sigma.tolist() == [[0, 0, 3], [1, 2, 3]]
+    assert run.estimates.tolist() == [[[0.1, 0.2, 0.3]]] * 2

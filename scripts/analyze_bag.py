@@ -83,7 +83,10 @@ def show_theta(value, fmt="{:.4g}", unit=" N/m"):
 def summary(run, metrics: dict, held) -> str:
     s = run.scenario
     ts = run.sample_time
-    theta = show_theta(s.get("theta"), "{}") if isinstance(s.get("theta"), list) else f"{show(s.get('theta'), '{}')} N/m"
+    if isinstance(s.get("theta"), list) or run.parameter_count > 1:
+        theta = show_theta(s.get("theta"), "{}", unit="")
+    else:  # p = 1 as before θ ∈ R^p
+        theta = f"{show(s.get('theta'), '{}')} N/m"
     lines = [
         f"{run.path}",
         f"  scheme {s.get('scheme')}, θ* = {theta}, case {show(s.get('case'), '{}')}, "

@@ -1,6 +1,6 @@
 """A recorder in its own process, for the crash tests: ``writer_child.py BAG STEPS SLEEP_S {none|signals}``.
 
-Writes y = k, u = -k, theta_sigma = [k/2] (p = 1), y_ref = 1, beta = [k, k+1], diagnostics = [k, 1, 0, 0.5]
+Writes y = k, u = -k, theta_sigma = k/2, y_ref = 1, beta = [k, k+1], diagnostics = [k, 1, 0, 0.5]
 and /clock at every step, with the chunk flush interval at 50 ms; prints 'ready' after the first
 step. With 'signals' it installs install_close_on_signal and turns KeyboardInterrupt into exit 130.
 """
@@ -21,7 +21,7 @@ def main(path, steps, pause, mode):
     for k in range(steps):
         rec.write("/clock", k, k * 100_000_000)
         rec.write("y", k, float(k))
-        rec.write("theta_sigma", k, [k / 2])
+        rec.write("theta_sigma", k, k / 2)
         rec.write("beta", k, [k, k + 1.0])
         rec.write("diagnostics", k, [k, 1, 0.0, 0.5])
         rec.write("u", k, -float(k))

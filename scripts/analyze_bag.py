@@ -2,7 +2,7 @@
 """Offline analysis of recorded runs (rosbag2/MCAP bags written by multiamc_bag).
 
 For each bag: check that it is complete (one sample per step on every loop
-topic), print its scenario and the metrics of SPEC §1.7 -- RMS of e = y - y_m
+topic), print its scenario and the metrics (docs/algorithm.md §11) -- RMS of e = y - y_m
 over the first 50 s, convergence time to the final controller (Multi-AMC,
 AMC), switches of σ (Multi-AMC), final σ and θσ, deadline misses (real-time
 runs) -- and draw the paper's figures (y vs y_m, θσ(t), β_1..β_4 and β_5..β_7)

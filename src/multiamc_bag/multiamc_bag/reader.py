@@ -496,7 +496,7 @@ def _theta_value(theta):
 
 
 def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
-    """The metrics of SPEC §1.7, computed as the in-process simulation does, over steps the bag holds.
+    """The metrics (docs/algorithm.md §11), computed as the in-process simulation does, over steps the bag holds.
 
     Each metric is computed only if the bag holds every step it needs, else it
     is None: the RMS over the first 50 s needs y and y_m at each of those steps;

@@ -181,7 +181,8 @@ class Graph:
         """What the bag stores about the run."""
         c = self.config
         return {"scheme": c.scheme, "theta": c.theta_vector.tolist() if c.parameter_count > 1 else float(c.theta),
-                "parameters": list(c.parameter_names), "case": c.case, "seed": c.seed, "steps": c.steps,
+                "parameters": list(c.parameter_names), "parameter_units": list(c.parameter_units),
+                "case": c.case, "seed": c.seed, "steps": c.steps,
                 "mode": self.mode, "config": c.source, "overrides": {k: str(v) for k, v in self.overrides.items()}}
 
     def run(self, timeout_s: float | None = None) -> GraphResult:

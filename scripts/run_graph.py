@@ -34,7 +34,9 @@ _NAMESPACE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 
 
 def strict(value):
-    """``value`` with every non-finite float replaced by None (summary.json is strict JSON)."""
+    """``value`` as plain JSON: arrays as lists, every non-finite float replaced by None (strict JSON)."""
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        value = value.tolist()
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
@@ -48,7 +50,8 @@ def summary_of(config, graph, result, metrics: dict | None) -> dict:
     """What summary.json holds (metrics None: the run ended before it could be measured)."""
     report = result.plant_report if result is not None else {}
     summary = {
-        "scheme": config.scheme, "theta": config.theta, "case": config.case, "seed": config.seed,
+        "scheme": config.scheme, "theta": config.theta_vector if config.parameter_count > 1 else config.theta,
+        "case": config.case, "seed": config.seed,
         "steps": config.steps, "mode": graph.mode, "namespace": graph.namespace, "config": config.source,
         "bag": str(graph.bag_path), "interrupted": graph.interrupts.interrupted,
         "steps_completed": graph.steps_completed(),

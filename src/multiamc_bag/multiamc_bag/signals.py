@@ -154,10 +154,10 @@ class Interrupts:
         name = signal.Signals(signum).name
         if self.signum is not None:
             self.hurry = True
-            self._say(f"{name} again: skipping the figures; the nodes are stopped and the bag closed all the same")
+            self._say(f"{name} again: skipping what is optional (figures); the cleanup goes on")
             return
         self.signum = signum
-        self._say(f"interrupted by {name}: stopping the nodes and closing the bag")
+        self._say(f"interrupted by {name}; stopping cleanly")
         if self._depth:
             self._pending = True
             return

@@ -65,16 +65,16 @@ def _kill_when(graph, name, at_step, sig=signal.SIGKILL):
 
 def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(workspace, default_config_path,
                                                                               tmp_path):
-    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=14.0)
-    _kill_when(graph, "supervisor", 30)
+    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=20.0)
+    _kill_when(graph, "supervisor", 30)  # the restarted one has ~15 s to start, match and resume
     result = graph.run()
     assert result.failures == [] and len(result.restarts) == 1 and "supervisor" in result.restarts[0]
     rec = result.recording
-    assert len(rec.values["y"]) == len(rec.values["u"]) == 140  # every step was served
+    assert len(rec.values["y"]) == len(rec.values["u"]) == 200  # every step was served
     assert np.all(np.isfinite(rec.values["u"]))
     beta_steps = rec.steps["beta"]
-    gap = sorted(set(range(140)) - set(beta_steps))
-    assert gap and gap[0] >= 25 and max(beta_steps) == 139  # a gap, then the restarted supervisor to the end
+    gap = sorted(set(range(200)) - set(beta_steps))
+    assert gap and gap[0] >= 25 and max(beta_steps) == 199  # a gap, then the restarted supervisor to the end
     assert rec.steps["diagnostics"] == beta_steps
     assert result.node_reports["controller"]["held_commands"] >= len(gap)
     assert result.plant_report["deadline_misses"] <= 2
@@ -89,11 +89,11 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     n = config.family.order
     supervisor = build_supervisor(config, "multi-amc", [config.case])
     supervisor.reset(y[t - 1:t - n - 1:-1][None], u[t - 1:t - n - 2:-1][None])
-    expected = [supervisor.step(y[k:k + 1], u[k - 1:k]).theta_sigma[0] for k in range(t, 140)]
+    expected = [supervisor.step(y[k:k + 1], u[k - 1:k]).theta_sigma[0] for k in range(t, 200)]
     recorded = dict(zip(rec.steps["theta_sigma"], rec.values["theta_sigma"]))
-    np.testing.assert_allclose([recorded[k] for k in range(t, 140)], expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([recorded[k] for k in range(t, 200)], expected, rtol=0, atol=1e-12)
     run = read_bag(tmp_path / "bag", complete=False)  # the bag holds both sides of the gap
-    assert len(run.y) == 140 and np.isnan(run.theta_sigma[gap[0]]) and np.isfinite(run.theta_sigma[-1])
+    assert len(run.y) == 200 and np.isnan(run.theta_sigma[gap[0]]) and np.isfinite(run.theta_sigma[-1])
 
 
 def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_config_path, tmp_path):

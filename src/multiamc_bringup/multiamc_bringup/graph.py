@@ -125,7 +125,9 @@ class Graph:
                  nodes: tuple[str, ...] = tuple(EXECUTABLES), interrupts: Interrupts | None = None):
         self.config, self.overrides, self.mode = config, overrides, mode
         self.namespace, self.out = "/" + namespace.strip("/"), Path(out)
-        self.env = dict(workspace_environment(install), PYTHONUNBUFFERED="1", **{PARENT_ENV: str(os.getpid())})
+        # Unbuffered output, so that a node's log file holds its last lines even if the node is killed.
+        self.env = dict(workspace_environment(install), PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
+                        **{PARENT_ENV: str(os.getpid())})
         middleware_defaults(self.env)
         if domain_id is not None:
             self.env["ROS_DOMAIN_ID"] = str(domain_id)

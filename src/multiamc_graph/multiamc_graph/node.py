@@ -13,6 +13,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from .topics import TOPICS, loop_qos, message_class, subscriber_count
 PARENT_ENV = "MULTIAMC_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 LINGER_S = 0.2  # after the last step, before the node goes
+TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
 
 
@@ -221,6 +223,11 @@ def _shutdown(node: GraphNode | None, code: int = 0) -> int:
         if path:
             with open(path, "w") as f:
                 json.dump(node.report(), f)
+        # Fast DDS's teardown was seen to hang now and then when peers leave at the same moment: the report is
+        # written, so make sure the process ends whatever the teardown does.
+        watchdog = threading.Timer(TEARDOWN_S, os._exit, args=(code,))
+        watchdog.daemon = True
+        watchdog.start()
         node.destroy_node()
     rclpy.try_shutdown()
     return code

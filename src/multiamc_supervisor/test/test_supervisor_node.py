@@ -1,0 +1,162 @@
+"""The supervisor node on real rclpy: in-process, fed the in-process simulation's y and u by peer nodes."""
+import itertools
+import os
+import pathlib
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64, Float64MultiArray
+
+from multiamc_core.config import load_config
+from multiamc_core.simulation import make_plant, simulate
+from multiamc_graph.node import middleware_defaults
+from multiamc_graph.topics import loop_qos
+from multiamc_supervisor.supervisor_node import SupervisorNode
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "config" / "two_cart.yaml"
+INSTALL = ROOT / "ros2_ws" / "install"
+NS = f"/supervisor_test_{os.getpid()}"
+_DOMAINS = (1 + (os.getpid() * 11 + i) % 230 for i in itertools.count())
+_SPUN = []  # the nodes of the running test
+
+
+@pytest.fixture
+def ros():
+    """rclpy.init with the node's command line on a domain of its own; every node destroyed after."""
+    def init(*params):
+        middleware_defaults()
+        args = ["--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}"]
+        for p in params:
+            args += ["-p", p]
+        rclpy.init(args=args, domain_id=next(_DOMAINS), signal_handler_options=SignalHandlerOptions.NO)
+    yield init
+    while _SPUN:
+        _SPUN.pop().destroy_node()
+    rclpy.try_shutdown()
+
+
+def spin_until(nodes, condition, timeout=20.0):
+    executor = SingleThreadedExecutor()
+    for n in nodes:
+        executor.add_node(n)
+        if n not in _SPUN:
+            _SPUN.append(n)
+    end = time.monotonic() + timeout
+    while not condition() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+    executor.shutdown(timeout_sec=0)
+    return condition()
+
+
+class Peers:
+    """Plays the plant (y, y_history) and the controller (u; reads diagnostics, beta, theta_sigma)."""
+
+    def __init__(self):
+        qos = loop_qos()
+        self.plant = rclpy.create_node("plant")
+        self.controller = rclpy.create_node("controller")
+        self.y = self.plant.create_publisher(Float64, "y", qos)
+        self.history = self.plant.create_publisher(Float64MultiArray, "y_history", qos)
+        self.u = self.controller.create_publisher(Float64, "u", qos)
+        self.got = {"diagnostics": [], "beta": [], "theta_sigma": []}
+        for topic, kind in (("diagnostics", Float64MultiArray), ("beta", Float64MultiArray),
+                            ("theta_sigma", Float64)):
+            self.controller.create_subscription(kind, topic, lambda m, t=topic: self.got[t].append(
+                tuple(m.data) if isinstance(m.data, (list, tuple)) or hasattr(m.data, "tolist") else m.data), qos)
+        self.nodes = [self.plant, self.controller]
+
+
+def _matched(peers, supervisor):
+    return (peers.y.get_subscription_count() >= 1 and peers.u.get_subscription_count() >= 1
+            and peers.history.get_subscription_count() >= 1)
+
+
+@pytest.mark.parametrize("scheme", ["multi-amc", "appc"])
+def test_supervisor_equals_the_in_process_supervisor_whatever_the_arrival_order(ros, scheme):
+    overrides = {"scenario.duration": 3.0, "scenario.case": "noisy", "scenario.theta": 0.4,
+                 "scenario.seed": 2, "scenario.scheme": scheme}
+    ros(*(f"{k}:={v}" for k, v in overrides.items()))
+    config = load_config(CONFIG, overrides)
+    ref = simulate(config, scheme, [0.4], ["noisy"], [2])
+    history = make_plant(config, [0.4], ["noisy"], [2]).past_outputs[0].tolist()
+    peers = Peers()
+    supervisor = SupervisorNode()
+    nodes = [supervisor, *peers.nodes]
+    assert spin_until(nodes, lambda: _matched(peers, supervisor))
+    # every u first, then y(0..9), the history last: the pairing of y(k) with u(k-1) owes nothing to arrival order
+    for u in ref.u[0]:
+        peers.u.publish(Float64(data=float(u)))
+    for y in ref.y[0][:10]:
+        peers.y.publish(Float64(data=float(y)))
+    time.sleep(0.05)
+    peers.history.publish(Float64MultiArray(data=history))
+    assert spin_until(nodes, lambda: supervisor.step == 10)
+    # a stranger on y mid-run: set aside, counted
+    intruder = rclpy.create_node("intruder")
+    stranger = intruder.create_publisher(Float64, "y", loop_qos())
+    assert spin_until(nodes + [intruder], lambda: stranger.get_subscription_count() >= 1)
+    stranger.publish(Float64(data=5.0))
+    stranger.publish(Float64(data=6.0))
+    assert spin_until(nodes + [intruder], lambda: supervisor.y_steps.foreign == 2)
+    for y in ref.y[0][10:]:
+        peers.y.publish(Float64(data=float(y)))
+    assert spin_until(nodes + [intruder], lambda: supervisor.done and len(peers.got["theta_sigma"]) == 30)
+    assert spin_until(nodes + [intruder], lambda: len(peers.got["diagnostics"]) == 30)
+    assert supervisor.outcome is None
+    diagnostics = np.array(peers.got["diagnostics"])
+    np.testing.assert_array_equal(diagnostics[:, 0], np.arange(30))
+    if ref.sigma is not None:
+        np.testing.assert_array_equal(diagnostics[:, 1] - 1, ref.sigma[0])
+    np.testing.assert_allclose(peers.got["theta_sigma"], ref.theta_sigma[0], rtol=0, atol=1e-9)
+    if scheme == "appc":
+        assert peers.got["beta"] == [] and "beta" not in supervisor.pubs
+    else:
+        np.testing.assert_allclose(np.array(peers.got["beta"]), ref.beta[0], rtol=0, atol=1e-9)
+    report = supervisor.report()
+    assert report["steps"] == 30 and report["foreign"] == {"y": 2, "u": 0} and report["rejected"] == {}
+
+
+def test_supervisor_parameters_are_read_only_with_descriptions(ros):
+    ros()
+    supervisor = SupervisorNode()
+    _SPUN.append(supervisor)
+    assert supervisor.get_parameter("estimator.gain").value == 0.5
+    assert supervisor.get_parameter("switching.initial_index").value == 7
+    for name in ("estimator.gain", "switching.hysteresis", "scenario.theta", "bank.nominal", "mode"):
+        (descriptor,) = supervisor.describe_parameters([name])
+        assert descriptor.read_only and descriptor.description, name
+        value = supervisor.get_parameter(name)
+        (result,) = supervisor.set_parameters([Parameter(name, value.type_, value.value)])
+        assert not result.successful, name
+    assert not supervisor.has_parameter("initial_state_range")  # the plant's own field
+
+
+def test_a_bad_supervisor_parameter_exits_2_naming_the_field():
+    from multiamc_bringup.graph import workspace_environment
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    exe = INSTALL / "multiamc_supervisor" / "lib" / "multiamc_supervisor" / "supervisor_node"
+    out = subprocess.run([str(exe), "--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}",
+                          "-p", "scenario.theta:=7.0"], capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "scenario.theta: must be inside" in out.stdout + out.stderr
+    assert "Traceback" not in out.stdout + out.stderr
+
+
+def test_a_bad_field_of_the_supervisors_own_section_exits_2_naming_it(tmp_path):
+    # the node's own section (/**/supervisor) wins over a plain -p, so the override comes as a second params file
+    from multiamc_bringup.graph import workspace_environment
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    exe = INSTALL / "multiamc_supervisor" / "lib" / "multiamc_supervisor" / "supervisor_node"
+    extra = tmp_path / "bad.yaml"
+    extra.write_text("/**/supervisor:\n  ros__parameters:\n    estimator:\n      filter_pole: 1.5\n")
+    out = subprocess.run([str(exe), "--ros-args", "--params-file", str(CONFIG), "--params-file", str(extra),
+                          "-r", f"__ns:={NS}"], capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "estimator.filter_pole: must be inside the unit circle" in out.stdout + out.stderr

@@ -140,14 +140,32 @@ class Graph:
     def _command(self, name: str) -> list[str]:
         package, executable = EXECUTABLES[name]
         args = [str(find_executable(package, executable, self.env)), "--ros-args", "--params-file",
-                self.config.source, "-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}",
-                "-p", "with_recorder:=true", "-p", f"report_path:={self.report_path(name)}"]
+                self.config.source]
+        own = {f: v for f, v in self.overrides.items() if owner_of(f) == name}
+        if own:  # the file's /**/<node> section beats a plain -p: override it with a section of its own
+            args += ["--params-file", str(self._overrides_file(name, own))]
+        args += ["-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}",
+                 "-p", "with_recorder:=true", "-p", f"report_path:={self.report_path(name)}"]
         for field_name, value in self.overrides.items():
-            if owner_of(field_name) in (None, name):
+            if owner_of(field_name) is None:
                 args += ["-p", f"{field_name}:={value}"]
         for param, value in {**self.node_parameters.get("*", {}), **self.node_parameters.get(name, {})}.items():
             args += ["-p", f"{param}:={value}"]
         return args
+
+    def _overrides_file(self, name: str, fields: dict) -> Path:
+        """A params file with the overrides of fields of ``name``'s own section, under ``/**/<name>``."""
+        import yaml
+        tree: dict = {}
+        for field_name, value in fields.items():
+            *parents, leaf = field_name.split(".")
+            target = tree
+            for part in parents:
+                target = target.setdefault(part, {})
+            target[leaf] = yaml.safe_load(value) if isinstance(value, str) else value
+        path = self.out / f"{name}_overrides.yaml"
+        path.write_text(yaml.safe_dump({f"/**/{name}": {"ros__parameters": tree}}))
+        return path
 
     def report_path(self, name: str) -> Path:
         return self.out / f"{name}_report.json"

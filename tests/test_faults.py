@@ -171,8 +171,8 @@ echo "$before $after"
 @pytest.mark.skipif(os.geteuid() != 0, reason="needs root for a private network namespace")
 def test_dds_traffic_stays_on_loopback(workspace, tmp_path):
     env = dict(os.environ, PY=sys.executable, RUN=str(ROOT / "scripts" / "run_graph.py"), OUT=str(tmp_path / "run"))
-    env.pop("CYCLONEDDS_URI", None)
-    env.pop("MULTIAMC_DDS_LOCALHOST_ONLY", None)
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)  # the nodes' default (LOCALHOST) is what is tested
+    env.pop("ROS_STATIC_PEERS", None)
     out = subprocess.run(["unshare", "--net", "bash", "-c", NETNS_SCRIPT], capture_output=True, text=True,
                          env=env, timeout=180)
     assert out.returncode == 0, out.stderr

@@ -274,11 +274,17 @@ class Graph:
         loop goes on without it (the plant holds u, the controller holds β): a
         dead supervisor is restarted from its initial estimates (at most
         MAX_RESTARTS times; reported in ``restarts``), any other death is
-        reported in ``failures`` and the run counts as failed.
+        reported in ``failures`` and the run counts as failed. Without a plant
+        among ``nodes`` (it runs elsewhere), until every started node has ended.
         """
-        plant = self.procs["plant"]
+        plant = self.procs.get("plant")  # None: the plant runs elsewhere (another host); wait for the others
         recording = self.recorder.recording
-        while plant.poll() is None:
+
+        def running() -> bool:
+            if plant is not None:
+                return plant.poll() is None
+            return any(p.poll() is None for p in self.procs.values())
+        while running():
             self._spin(executor, 0.05)
             for name, proc in list(self.procs.items()):
                 if name == "plant" or proc.poll() is None or name in self.dead or self._completed(name):
@@ -299,7 +305,7 @@ class Graph:
                 self.failures.append(message)
             if time.perf_counter() > deadline:
                 raise GraphError("the run did not finish in time")
-        if plant.returncode != 0:
+        if plant is not None and plant.returncode != 0:
             when = "during the run" if recording.count("y") else "during start-up"
             raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
 

@@ -23,6 +23,10 @@ from multiamc_graph.topics import graph_topics
 
 UNKNOWN = "_NODE_NAME_UNKNOWN_"  # the graph API's name for a publisher whose node is not discovered yet
 STRANGER_GRACE_S = 2.0  # how long such a publisher may stay unknown before it counts as a stranger
+#: The stranger check runs no earlier than this after the node was created: a participant that is already
+#: running is discovered only when it next announces itself (every 0.5 s with the project's Fast DDS profile),
+#: and until then its publishers are not listed at all.
+DISCOVERY_S = 1.2
 
 
 class PlantNode(GraphNode):
@@ -32,6 +36,7 @@ class PlantNode(GraphNode):
 
     def __init__(self):
         super().__init__()
+        self.created = time.monotonic()
         cfg = self.config
         self.plant = make_plant(cfg, [cfg.theta], [cfg.case], [cfg.seed])
         self.ts_ns = round(cfg.sample_time * 1e9)
@@ -55,7 +60,7 @@ class PlantNode(GraphNode):
         """Matching is seen by the writer first: give every reader time to match the writers too, and
         check that no stranger publishes on the graph's topics; then start."""
         timer = None
-        settled = time.monotonic() + self.runtime["settle_time"]
+        settled = max(time.monotonic() + self.runtime["settle_time"], self.created + DISCOVERY_S)
         deadline = settled + STRANGER_GRACE_S
 
         def start():

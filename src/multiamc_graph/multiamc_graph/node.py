@@ -186,7 +186,7 @@ def main(node_class, args=None) -> int:
     exit_with_parent()
     middleware_defaults()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+    node = executor = None
     try:
         node = node_class()
         executor = SingleThreadedExecutor()
@@ -201,12 +201,14 @@ def main(node_class, args=None) -> int:
         pass
     except (ConfigError, UsageError) as exc:
         rclpy.logging.get_logger(node_class.ROLE).error(str(exc))
-        return _shutdown(node, code=2)
-    return _shutdown(node)
+        return _shutdown(node, executor, code=2)
+    return _shutdown(node, executor)
 
 
-def _shutdown(node: GraphNode | None, code: int = 0) -> int:
+def _shutdown(node: GraphNode | None, executor=None, code: int = 0) -> int:
     """Write the report, log how the run ended, destroy the node, shut rclpy down."""
+    if executor is not None:  # before the context goes: else its __del__ raises InvalidHandle at exit
+        executor.shutdown(timeout_sec=0)
     if node is not None:
         error = node.outcome
         if error is not None:

@@ -275,7 +275,7 @@ def test_sigint_to_a_node_mid_run_exits_0_with_its_report_and_no_traceback(works
         graph.run()
     assert graph.procs[name].returncode == 0
     report = json.loads(graph.report_path(name).read_text())
-    assert 200 <= report["steps"] < config.steps, report
+    assert 150 <= report["steps"] < config.steps, report  # signalled once the recorder had 200 y
     for other, proc in graph.procs.items():  # the rest were stopped by the orchestrator's SIGINT
         assert proc.returncode == 0, (other, graph.log_tail(other))
     _logs_are_clean(tmp_path)

@@ -115,3 +115,14 @@ def test_three_supervisor_processes_one_step_each():
         if ds != events[:3] or cs != events[3:]:
             continue
         assert sorted(_place(seq)) == expected
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: processes are told apart per topic by numbers that do not "
+                                       "grow, so a supervisor that died between its first diagnostics and its "
+                                       "first command shifts the next process's commands onto its own first step")
+def test_a_supervisor_that_died_before_its_first_command_does_not_shift_the_next():
+    placement, placed = CommandSteps(), []
+    placed += placement.on_diagnostics(info(1), 0)  # process A: diagnostics(0), then killed
+    placed += placement.on_diagnostics(info(1), 12)  # process B from step 12
+    placed += placement.on_command(info(1), "b12")
+    assert placed == [(12, "b12")]

@@ -173,6 +173,9 @@ def test_a_foreign_u_during_the_run_is_ignored_and_counted(ros):
         if k == 3:  # after start-up: a second writer on u appears
             foreign.append(intruder.create_publisher(Float64, "u", loop_qos()))
         if k == 10:
+            end = time.monotonic() + 5
+            while foreign[0].get_subscription_count() < 1 and time.monotonic() < end:
+                time.sleep(0.01)
             foreign[0].publish(Float64(data=99.0))  # numbered 1, 2 by its own writer
             foreign[0].publish(Float64(data=98.0))
         return [float(inputs[k])]

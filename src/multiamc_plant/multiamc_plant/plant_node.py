@@ -88,9 +88,10 @@ class PlantNode(GraphNode):
         strangers = self._strangers()
         if not strangers:
             return True
-        if all(UNKNOWN in s for s in strangers) and time.monotonic() < deadline:
+        known = [s for s in strangers if UNKNOWN not in s]  # the graph's own nodes may not be named yet
+        if not known and time.monotonic() < deadline:
             return False
-        raise RunFailure(f"{'; '.join(strangers)}: not part of this graph, yet publishing on its topics; "
+        raise RunFailure(f"{'; '.join(known or strangers)}: not part of this graph, yet publishing on its topics; "
                          f"stop it, or run the graph in another namespace or ROS_DOMAIN_ID")
 
     def _start(self) -> None:

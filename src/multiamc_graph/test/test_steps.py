@@ -126,3 +126,12 @@ def test_a_supervisor_that_died_before_its_first_command_does_not_shift_the_next
     placed += placement.on_diagnostics(info(1), 12)  # process B from step 12
     placed += placement.on_command(info(1), "b12")
     assert placed == [(12, "b12")]
+
+
+@pytest.mark.xfail(strict=True, reason="known bug: after one lost sample of the graph's own writer (keep-last "
+                                       "overflow), every later sample is counted as foreign")
+def test_a_lost_sample_does_not_make_the_rest_of_the_topic_foreign():
+    steps = SequenceSteps("y_ref")
+    assert steps.step(info(1)) == 0
+    steps.step(info(3))  # sample 2 was lost
+    assert steps.step(info(4)) == 3

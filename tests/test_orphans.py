@@ -61,7 +61,10 @@ def test_sigkill_of_the_orchestrator_leaves_no_node_running(workspace, tmp_path,
         killed = time.monotonic()
         gone = _wait(lambda: not node_pids(marker), 3.0)
         left = node_pids(marker)
-        assert gone, f"still running {time.monotonic() - killed:.1f} s after the orchestrator died: {left}"
+        if not gone:  # say how late they were, to tell slow exits from orphans
+            late = _wait(lambda: not node_pids(marker), 10.0)
+            assert gone, (f"still running 3 s after the orchestrator died: {left}; "
+                          + (f"gone after {time.monotonic() - killed:.1f} s" if late else "still there after 13 s"))
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from multiamc_core.config import NODE_FIELDS
 from multiamc_graph.node import PARENT_ENV, middleware_defaults
-from multiamc_graph.topics import NODES, graph_topics
+from multiamc_graph.topics import DEPTH, NODES, graph_topics
 
 from multiamc_bag.signals import Interrupts
 
@@ -148,14 +148,32 @@ class Graph:
     def _command(self, name: str) -> list[str]:
         package, executable = EXECUTABLES[name]
         args = [str(find_executable(package, executable, self.env)), "--ros-args", "--params-file",
-                self.config.source, "-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}",
-                "-p", "with_recorder:=true", "-p", f"report_path:={self.report_path(name)}"]
+                self.config.source]
+        own = {f: v for f, v in self.overrides.items() if owner_of(f) == name}
+        if own:  # the file's /**/<node> section beats a plain -p: override it with a section of its own
+            args += ["--params-file", str(self._overrides_file(name, own))]
+        args += ["-r", f"__ns:={self.namespace}", "-p", f"mode:={self.mode}",
+                 "-p", "with_recorder:=true", "-p", f"report_path:={self.report_path(name)}"]
         for field_name, value in self.overrides.items():
-            if owner_of(field_name) in (None, name):
+            if owner_of(field_name) is None:
                 args += ["-p", f"{field_name}:={value}"]
         for param, value in {**self.node_parameters.get("*", {}), **self.node_parameters.get(name, {})}.items():
             args += ["-p", f"{param}:={value}"]
         return args
+
+    def _overrides_file(self, name: str, fields: dict) -> Path:
+        """A params file with the overrides of fields of ``name``'s own section, under ``/**/<name>``."""
+        import yaml
+        tree: dict = {}
+        for field_name, value in fields.items():
+            *parents, leaf = field_name.split(".")
+            target = tree
+            for part in parents:
+                target = target.setdefault(part, {})
+            target[leaf] = yaml.safe_load(value) if isinstance(value, str) else value
+        path = self.out / f"{name}_overrides.yaml"
+        path.write_text(yaml.safe_dump({f"/**/{name}": {"ros__parameters": tree}}))
+        return path
 
     def report_path(self, name: str) -> Path:
         return self.out / f"{name}_report.json"
@@ -248,7 +266,7 @@ class Graph:
     def _open_bag(self):
         from multiamc_bag import BagRecorder
         try:
-            return BagRecorder(self.bag_path, self.namespace, self.config.sample_time, self.scenario(), qos_depth=1000)
+            return BagRecorder(self.bag_path, self.namespace, self.config.sample_time, self.scenario(), qos_depth=DEPTH)
         except FileExistsError:
             raise GraphError(f"{self.bag_path} already exists: choose another --out") from None
 
@@ -276,11 +294,17 @@ class Graph:
         loop goes on without it (the plant holds u, the controller holds β): a
         dead supervisor is restarted from its initial estimates (at most
         MAX_RESTARTS times; reported in ``restarts``), any other death is
-        reported in ``failures`` and the run counts as failed.
+        reported in ``failures`` and the run counts as failed. Without a plant
+        among ``nodes`` (it runs elsewhere), until every started node has ended.
         """
-        plant = self.procs["plant"]
+        plant = self.procs.get("plant")  # None: the plant runs elsewhere (another host); wait for the others
         recording = self.recorder.recording
-        while plant.poll() is None:
+
+        def running() -> bool:
+            if plant is not None:
+                return plant.poll() is None
+            return any(p.poll() is None for p in self.procs.values())
+        while running():
             self._spin(executor, 0.05)
             for name, proc in list(self.procs.items()):
                 if name == "plant" or proc.poll() is None or name in self.dead or self._completed(name):
@@ -301,7 +325,7 @@ class Graph:
                 self.failures.append(message)
             if time.perf_counter() > deadline:
                 raise GraphError("the run did not finish in time")
-        if plant.returncode != 0:
+        if plant is not None and plant.returncode != 0:
             when = "during the run" if recording.count("y") else "during start-up"
             raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
 

@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from multiamc_graph.steps import CommandSteps, SequenceSteps
-from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, loop_qos, message_class
+from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, recorder_qos
 
 COMMANDS = ("beta", "theta_sigma")
 
@@ -87,7 +87,7 @@ class Recorder(Node):
         self.strangers: dict[str, list[str]] = {}
         for topic in topics:
             self.create_subscription(message_class(topic.type), topic.name, partial(self._on_sample, topic.name),
-                                     loop_qos(), raw=True)
+                                     recorder_qos(), raw=True)
 
     def _store(self, topic: str, k: int, data: bytes) -> None:
         self.recording.add(topic, k, data)

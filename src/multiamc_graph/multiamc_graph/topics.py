@@ -18,8 +18,10 @@ CLOCK = "rosgraph_msgs/msg/Clock"
 NODES = ("plant", "supervisor", "controller")
 MIXING = ("multi-amc", "amc")
 ALL_SCHEMES = ("multi-amc", "amc", "appc")
-#: Keep-last depth of every loop topic: deep enough that no step is ever dropped.
-DEPTH = 1000
+#: Keep-last depth of every loop topic: deep enough that no step is ever dropped, even for a reader (the
+#: recorder, outside the loop) that falls thousands of samples behind on a loaded machine. 5,000 is also what a
+#: keep-all Fast DDS reader holds at most (its default resource limit), so the recorder's lag may reach it.
+DEPTH = 5_000
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,14 @@ def message_class(type_name: str):
     """The Python class of a ROS 2 message type, e.g. 'std_msgs/msg/Float64'."""
     package, kind, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def recorder_qos():
+    """Reliable, volatile, keep-all: a recorder, outside the loop, may fall behind under load but must lose
+    nothing (with keep-last it would drop its oldest samples and then take the rest as a stranger's)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def loop_qos(depth: int = DEPTH):

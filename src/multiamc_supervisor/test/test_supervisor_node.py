@@ -1,93 +1,162 @@
-"""The supervisor node's pairing of y(k) with u(k-1), on an in-memory transport."""
+"""The supervisor node on real rclpy: in-process, fed the in-process simulation's y and u by peer nodes."""
+import itertools
+import os
 import pathlib
+import subprocess
+import time
 
 import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64, Float64MultiArray
 
 from multiamc_core.config import load_config
-from multiamc_core.schemes import build_supervisor
+from multiamc_core.simulation import make_plant, simulate
+from multiamc_graph.node import middleware_defaults
+from multiamc_graph.topics import loop_qos
 from multiamc_supervisor.supervisor_node import SupervisorNode
-from multiamc_transport.runtime import RUNTIME_PARAMETERS
-from multiamc_transport.testing import FakeNode
 
-CONFIG = pathlib.Path(__file__).resolve().parents[3] / "config" / "two_cart.yaml"
-
-
-def test_each_step_waits_for_the_previous_input_and_matches_the_core():
-    config = load_config(CONFIG)
-    node = FakeNode()
-    sup = SupervisorNode(config, node, dict(RUNTIME_PARAMETERS))
-    history = [0.1, 0.2, 0.25, 0.3]
-    ys, us = [0.05, -0.1, 0.3], [2.0, -1.0]
-    node.deliver("y", ys[0])
-    sup.process_ready_steps()
-    assert node.published["beta"] == []  # no history yet
-    node.deliver("y_history", tuple(history))
-    node.deliver("y", ys[1])
-    sup.process_ready_steps()
-    assert len(node.published["beta"]) == 1  # step 1 needs u(0)
-    node.deliver("u", us[0])
-    node.deliver("u", us[1])
-    sup.process_ready_steps()
-    assert len(node.published["beta"]) == 2
-    node.deliver("y", ys[2])
-    sup.process_ready_steps()
-    core = build_supervisor(config, "multi-amc", ["ideal"])
-    core.reset(np.array([history]))
-    for k, (y, u_prev) in enumerate(zip(ys, [0.0] + us)):
-        out = core.step(np.array([y]), np.array([u_prev]))
-        np.testing.assert_array_equal(node.published["beta"][k], out.beta[0])
-        assert node.published["theta_sigma"][k] == out.theta_sigma[0]
-        diag = node.published["diagnostics"][k]
-        assert diag[0] == k and diag[1] == out.sigma[0] + 1
-        np.testing.assert_array_equal(diag[2:9], out.performance[0])
-        np.testing.assert_array_equal(diag[9:16], out.estimates[0])
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "config" / "two_cart.yaml"
+INSTALL = ROOT / "ros2_ws" / "install"
+NS = f"/supervisor_test_{os.getpid()}"
+_DOMAINS = (1 + (os.getpid() * 11 + i) % 230 for i in itertools.count())
+_SPUN = []  # the nodes of the running test
 
 
-def test_appc_supervisor_publishes_no_beta():
-    config = load_config(CONFIG, {"scenario.scheme": "appc"})
-    node = FakeNode()
-    sup = SupervisorNode(config, node, dict(RUNTIME_PARAMETERS))
-    node.deliver("y_history", (0.0, 0.0, 0.0, 0.0))
-    node.deliver("y", 0.1)
-    sup.process_ready_steps()
-    assert "beta" not in node.published and len(node.published["theta_sigma"]) == 1
-    assert len(node.published["diagnostics"][0]) == 4  # k, σ, J_1, θ_1
+@pytest.fixture
+def ros():
+    """rclpy.init with the node's command line on a domain of its own; every node destroyed after."""
+    def init(*params):
+        middleware_defaults()
+        args = ["--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}"]
+        for p in params:
+            args += ["-p", p]
+        rclpy.init(args=args, domain_id=next(_DOMAINS), signal_handler_options=SignalHandlerOptions.NO)
+    yield init
+    while _SPUN:
+        _SPUN.pop().destroy_node()
+    rclpy.try_shutdown()
 
 
-def test_a_restarted_supervisor_places_itself_by_the_clock_and_resumes_from_the_signals():
-    from multiamc_core.simulation import simulate
-    config = load_config(CONFIG)
-    run = simulate(config, "multi-amc", [0.3], ["ideal"], [1], steps=40)
-    y, u = run.y[0], run.u[0]
-    node = FakeNode()
-    sup = SupervisorNode(config, node, dict(RUNTIME_PARAMETERS, resume=True))
-    node.deliver("u", u[18])  # before its first y: belongs to an earlier step
-    node.deliver("y", y[19])  # no /clock before it: cannot be placed, dropped
-    for k in range(20, 32):
-        node.deliver("/clock", round(k * 0.1e9))
-        node.deliver("y", y[k])
-        sup.process_ready_steps()
-        node.deliver("u", u[k])
-        sup.process_ready_steps()
-    steps = [int(d[0]) for d in node.published["diagnostics"]]
-    assert steps == list(range(25, 32))  # steps 20..24 became the filters' history
-    core = build_supervisor(config, "multi-amc", ["ideal"])
-    core.reset(np.array([y[24:20:-1]]), np.array([u[24:19:-1]]))
-    for k in range(25, 32):
-        out = core.step(np.array([y[k]]), np.array([u[k - 1]]))
-        np.testing.assert_array_equal(node.published["beta"][k - 25], out.beta[0])
-        assert node.published["theta_sigma"][k - 25] == out.theta_sigma[0]
+def spin_until(nodes, condition, timeout=20.0):
+    executor = SingleThreadedExecutor()
+    for n in nodes:
+        executor.add_node(n)
+        if n not in _SPUN:
+            _SPUN.append(n)
+    end = time.monotonic() + timeout
+    while not condition() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+    executor.shutdown(timeout_sec=0)
+    return condition()
 
 
-def test_a_wrong_length_or_non_finite_history_is_rejected_and_a_good_one_awaited():
-    config = load_config(CONFIG)
-    node = FakeNode()
-    sup = SupervisorNode(config, node, dict(RUNTIME_PARAMETERS))
-    node.deliver("y_history", (0.1, 0.2, 0.3))
-    node.deliver("y_history", (0.1, float("nan"), 0.3, 0.4))
-    node.deliver("y", 0.0)
-    sup.process_ready_steps()
-    assert node.published["diagnostics"] == [] and sup.guard.rejected["y_history"] == 2
-    node.deliver("y_history", (0.1, 0.2, 0.3, 0.4))
-    sup.process_ready_steps()
-    assert len(node.published["diagnostics"]) == 1
+class Peers:
+    """Plays the plant (y, y_history) and the controller (u; reads diagnostics, beta, theta_sigma)."""
+
+    def __init__(self):
+        qos = loop_qos()
+        self.plant = rclpy.create_node("plant")
+        self.controller = rclpy.create_node("controller")
+        self.y = self.plant.create_publisher(Float64, "y", qos)
+        self.history = self.plant.create_publisher(Float64MultiArray, "y_history", qos)
+        self.u = self.controller.create_publisher(Float64, "u", qos)
+        self.got = {"diagnostics": [], "beta": [], "theta_sigma": []}
+        for topic, kind in (("diagnostics", Float64MultiArray), ("beta", Float64MultiArray),
+                            ("theta_sigma", Float64)):
+            self.controller.create_subscription(kind, topic, lambda m, t=topic: self.got[t].append(
+                tuple(m.data) if isinstance(m.data, (list, tuple)) or hasattr(m.data, "tolist") else m.data), qos)
+        self.nodes = [self.plant, self.controller]
+
+
+def _matched(peers, supervisor):
+    return (peers.y.get_subscription_count() >= 1 and peers.u.get_subscription_count() >= 1
+            and peers.history.get_subscription_count() >= 1)
+
+
+@pytest.mark.parametrize("scheme", ["multi-amc", "appc"])
+def test_supervisor_equals_the_in_process_supervisor_whatever_the_arrival_order(ros, scheme):
+    overrides = {"scenario.duration": 3.0, "scenario.case": "noisy", "scenario.theta": 0.4,
+                 "scenario.seed": 2, "scenario.scheme": scheme}
+    ros(*(f"{k}:={v}" for k, v in overrides.items()))
+    config = load_config(CONFIG, overrides)
+    ref = simulate(config, scheme, [0.4], ["noisy"], [2])
+    history = make_plant(config, [0.4], ["noisy"], [2]).past_outputs[0].tolist()
+    peers = Peers()
+    supervisor = SupervisorNode()
+    nodes = [supervisor, *peers.nodes]
+    assert spin_until(nodes, lambda: _matched(peers, supervisor))
+    # every u first, then y(0..9), the history last: the pairing of y(k) with u(k-1) owes nothing to arrival order
+    for u in ref.u[0]:
+        peers.u.publish(Float64(data=float(u)))
+    for y in ref.y[0][:10]:
+        peers.y.publish(Float64(data=float(y)))
+    time.sleep(0.05)
+    peers.history.publish(Float64MultiArray(data=history))
+    assert spin_until(nodes, lambda: supervisor.step == 10)
+    # a stranger on y mid-run: set aside, counted
+    intruder = rclpy.create_node("intruder")
+    stranger = intruder.create_publisher(Float64, "y", loop_qos())
+    assert spin_until(nodes + [intruder], lambda: stranger.get_subscription_count() >= 1)
+    stranger.publish(Float64(data=5.0))
+    stranger.publish(Float64(data=6.0))
+    assert spin_until(nodes + [intruder], lambda: supervisor.y_steps.foreign == 2)
+    for y in ref.y[0][10:]:
+        peers.y.publish(Float64(data=float(y)))
+    assert spin_until(nodes + [intruder], lambda: supervisor.done and len(peers.got["theta_sigma"]) == 30)
+    assert spin_until(nodes + [intruder], lambda: len(peers.got["diagnostics"]) == 30)
+    assert supervisor.outcome is None
+    diagnostics = np.array(peers.got["diagnostics"])
+    np.testing.assert_array_equal(diagnostics[:, 0], np.arange(30))
+    if ref.sigma is not None:
+        np.testing.assert_array_equal(diagnostics[:, 1] - 1, ref.sigma[0])
+    np.testing.assert_allclose(peers.got["theta_sigma"], ref.theta_sigma[0], rtol=0, atol=1e-9)
+    if scheme == "appc":
+        assert peers.got["beta"] == [] and "beta" not in supervisor.pubs
+    else:
+        np.testing.assert_allclose(np.array(peers.got["beta"]), ref.beta[0], rtol=0, atol=1e-9)
+    report = supervisor.report()
+    assert report["steps"] == 30 and report["foreign"] == {"y": 2, "u": 0} and report["rejected"] == {}
+
+
+def test_supervisor_parameters_are_read_only_with_descriptions(ros):
+    ros()
+    supervisor = SupervisorNode()
+    _SPUN.append(supervisor)
+    assert supervisor.get_parameter("estimator.gain").value == 0.5
+    assert supervisor.get_parameter("switching.initial_index").value == 7
+    for name in ("estimator.gain", "switching.hysteresis", "scenario.theta", "bank.nominal", "mode"):
+        (descriptor,) = supervisor.describe_parameters([name])
+        assert descriptor.read_only and descriptor.description, name
+        value = supervisor.get_parameter(name)
+        (result,) = supervisor.set_parameters([Parameter(name, value.type_, value.value)])
+        assert not result.successful, name
+    assert not supervisor.has_parameter("initial_state_range")  # the plant's own field
+
+
+def test_a_bad_supervisor_parameter_exits_2_naming_the_field():
+    from multiamc_bringup.graph import workspace_environment
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    exe = INSTALL / "multiamc_supervisor" / "lib" / "multiamc_supervisor" / "supervisor_node"
+    out = subprocess.run([str(exe), "--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}",
+                          "-p", "scenario.theta:=7.0"], capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "scenario.theta: must be inside" in out.stdout + out.stderr
+    assert "Traceback" not in out.stdout + out.stderr
+
+
+def test_a_bad_field_of_the_supervisors_own_section_exits_2_naming_it(tmp_path):
+    # the node's own section (/**/supervisor) wins over a plain -p, so the override comes as a second params file
+    from multiamc_bringup.graph import workspace_environment
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    exe = INSTALL / "multiamc_supervisor" / "lib" / "multiamc_supervisor" / "supervisor_node"
+    extra = tmp_path / "bad.yaml"
+    extra.write_text("/**/supervisor:\n  ros__parameters:\n    estimator:\n      filter_pole: 1.5\n")
+    out = subprocess.run([str(exe), "--ros-args", "--params-file", str(CONFIG), "--params-file", str(extra),
+                          "-r", f"__ns:={NS}"], capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "estimator.filter_pole: must be inside the unit circle" in out.stdout + out.stderr

@@ -82,7 +82,7 @@ OBSERVER = textwrap.dedent("""
     spin_until(lambda: all(f"{ns}/{n}" in graph_nodes() for n in ("plant", "supervisor", "controller")))
     out["nodes"] = graph_nodes()
     samples = {"y": [], "u": [], "theta_sigma": [], "beta": []}
-    for topic, kind in (("y", Float64), ("u", Float64), ("theta_sigma", Float64), ("beta", Float64MultiArray)):
+    for topic, kind in (("y", Float64), ("u", Float64), ("theta_sigma", Float64MultiArray), ("beta", Float64MultiArray)):
         node.create_subscription(kind, f"{ns}/{topic}", lambda m, t=topic: samples[t].append(
             m.data if isinstance(m.data, float) else list(m.data)), 100)
 
@@ -234,7 +234,7 @@ def test_an_rclpy_node_outside_the_graph_sees_nodes_parameters_topics_and_sample
     assert seen["beta_length"] == 7
     topics = seen["topics"]
     for topic, kind in (("y", "std_msgs/msg/Float64"), ("u", "std_msgs/msg/Float64"),
-                        ("theta_sigma", "std_msgs/msg/Float64"), ("beta", "std_msgs/msg/Float64MultiArray"),
+                        ("theta_sigma", "std_msgs/msg/Float64MultiArray"), ("beta", "std_msgs/msg/Float64MultiArray"),
                         ("diagnostics", "std_msgs/msg/Float64MultiArray"), ("y_ref", "std_msgs/msg/Float64")):
         assert topics.get(f"/seen/{topic}") == [kind], topic
     assert result.exit_codes == {"supervisor": 0, "controller": 0, "plant": 0}

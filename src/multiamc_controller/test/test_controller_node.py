@@ -62,7 +62,7 @@ class Peers:
         self.plant = rclpy.create_node("plant")
         self.supervisor = rclpy.create_node("supervisor")
         self.y = self.plant.create_publisher(Float64, "y", qos)
-        self.command_type = Float64MultiArray if command == "beta" else Float64
+        self.command_type = Float64MultiArray  # β, or θσ (p values)
         self.command_topic = command
         self.qos = qos
         self.new_supervisor_process()
@@ -88,7 +88,7 @@ class Peers:
             if self.command_topic == "beta":
                 self.command.publish(Float64MultiArray(data=ref.beta[0][k].tolist()))
             else:
-                self.command.publish(Float64(data=float(ref.theta_sigma[0][k])))
+                self.command.publish(Float64MultiArray(data=ref.theta_sigma[0][k].tolist()))
 
     def send_diagnostics(self, steps):
         for k in steps:

@@ -67,7 +67,7 @@ class Peers:
         self.u = self.controller.create_publisher(Float64, "u", qos)
         self.got = {"diagnostics": [], "beta": [], "theta_sigma": []}
         for topic, kind in (("diagnostics", Float64MultiArray), ("beta", Float64MultiArray),
-                            ("theta_sigma", Float64)):
+                            ("theta_sigma", Float64MultiArray)):
             self.controller.create_subscription(kind, topic, lambda m, t=topic: self.got[t].append(
                 tuple(m.data) if isinstance(m.data, (list, tuple)) or hasattr(m.data, "tolist") else m.data), qos)
         self.nodes = [self.plant, self.controller]

@@ -1,5 +1,4 @@
 """The controller node on real rclpy: in-process, fed the in-process simulation's y, diagnostics and β by peers."""
-import itertools
 import os
 import pathlib
 import subprocess
@@ -8,13 +7,11 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64, Float64MultiArray
 
 from multiamc_core.config import load_config
 from multiamc_core.simulation import simulate
-from multiamc_graph.node import middleware_defaults
+from multiamc_graph.testing import RclpyHarness, next_domain
 from multiamc_graph.topics import loop_qos
 from multiamc_controller.controller_node import ControllerNode
 
@@ -22,36 +19,17 @@ ROOT = pathlib.Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config" / "two_cart.yaml"
 INSTALL = ROOT / "ros2_ws" / "install"
 NS = f"/controller_test_{os.getpid()}"
-_DOMAINS = (1 + (os.getpid() * 13 + i) % 230 for i in itertools.count())
-_SPUN = []  # the nodes of the running test
+
+
+HARNESS = RclpyHarness(CONFIG, NS)
+spin_until = HARNESS.spin_until
 
 
 @pytest.fixture
 def ros():
     """rclpy.init with the node's command line on a domain of its own; every node destroyed after."""
-    def init(*params):
-        middleware_defaults()
-        args = ["--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}"]
-        for p in params:
-            args += ["-p", p]
-        rclpy.init(args=args, domain_id=next(_DOMAINS), signal_handler_options=SignalHandlerOptions.NO)
-    yield init
-    while _SPUN:
-        _SPUN.pop().destroy_node()
-    rclpy.try_shutdown()
-
-
-def spin_until(nodes, condition, timeout=20.0):
-    executor = SingleThreadedExecutor()
-    for n in nodes:
-        executor.add_node(n)
-        if n not in _SPUN:
-            _SPUN.append(n)
-    end = time.monotonic() + timeout
-    while not condition() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    executor.shutdown(timeout_sec=0)
-    return condition()
+    yield HARNESS.init
+    HARNESS.close()
 
 
 class Peers:
@@ -154,7 +132,7 @@ def test_lockstep_controller_waits_for_the_command_of_its_step(ros):
 
 def test_a_bad_controller_parameter_exits_2_naming_the_field():
     from multiamc_bringup.graph import workspace_environment
-    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next_domain()))
     exe = INSTALL / "multiamc_controller" / "lib" / "multiamc_controller" / "controller_node"
     out = subprocess.run([str(exe), "--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}",
                           "-p", "scenario.theta:=7.0"], capture_output=True, text=True, env=env, timeout=60)

@@ -1,5 +1,4 @@
 """The plant node on real rclpy: in-process against peer nodes that play the supervisor and controller."""
-import itertools
 import os
 import pathlib
 import subprocess
@@ -9,16 +8,15 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
 from multiamc_core.config import load_config
 from multiamc_core.simulation import make_plant
-from multiamc_graph.node import MatchTimeout, RunFailure, middleware_defaults
+from multiamc_graph.node import MatchTimeout, RunFailure
 from multiamc_graph.parameters import PROCESS_PARAMETERS
+from multiamc_graph.testing import RclpyHarness, next_domain
 from multiamc_graph.topics import loop_qos
 from multiamc_plant.plant_node import PlantNode
 
@@ -26,40 +24,18 @@ ROOT = pathlib.Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config" / "two_cart.yaml"
 INSTALL = ROOT / "ros2_ws" / "install"
 NS = f"/plant_test_{os.getpid()}"
-_DOMAINS = (1 + (os.getpid() * 7 + i) % 230 for i in itertools.count())
-DOMAIN = next(_DOMAINS)
+DOMAIN = next_domain()
+
+
+HARNESS = RclpyHarness(CONFIG, NS, "settle_time:=0.0")
+spin_until = HARNESS.spin_until
 
 
 @pytest.fixture
 def ros():
-    """rclpy.init with the node's command line (params file, namespace, -p overrides), on a domain of its own;
-    every node destroyed and rclpy shut down after (a node left over would still match the next test's)."""
-    def init(*params):
-        middleware_defaults()
-        args = ["--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}", "-p", "settle_time:=0.0"]
-        for p in params:
-            args += ["-p", p]
-        rclpy.init(args=args, domain_id=next(_DOMAINS), signal_handler_options=SignalHandlerOptions.NO)
-    yield init
-    while _SPUN:
-        _SPUN.pop().destroy_node()
-    rclpy.try_shutdown()
-
-
-_SPUN = []  # the nodes of the running test
-
-
-def spin_until(nodes, condition, timeout=20.0):
-    executor = SingleThreadedExecutor()
-    for n in nodes:
-        executor.add_node(n)
-        if n not in _SPUN:
-            _SPUN.append(n)
-    end = time.monotonic() + timeout
-    while not condition() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    executor.shutdown(timeout_sec=0)
-    return condition()
+    """rclpy.init with the node's command line on a domain of its own; every node destroyed after."""
+    yield HARNESS.init
+    HARNESS.close()
 
 
 class Loop:

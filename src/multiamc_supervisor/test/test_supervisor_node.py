@@ -1,5 +1,4 @@
 """The supervisor node on real rclpy: in-process, fed the in-process simulation's y and u by peer nodes."""
-import itertools
 import os
 import pathlib
 import subprocess
@@ -8,14 +7,12 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64, Float64MultiArray
 
 from multiamc_core.config import load_config
 from multiamc_core.simulation import make_plant, simulate
-from multiamc_graph.node import middleware_defaults
+from multiamc_graph.testing import RclpyHarness, next_domain
 from multiamc_graph.topics import loop_qos
 from multiamc_supervisor.supervisor_node import SupervisorNode
 
@@ -23,36 +20,17 @@ ROOT = pathlib.Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "config" / "two_cart.yaml"
 INSTALL = ROOT / "ros2_ws" / "install"
 NS = f"/supervisor_test_{os.getpid()}"
-_DOMAINS = (1 + (os.getpid() * 11 + i) % 230 for i in itertools.count())
-_SPUN = []  # the nodes of the running test
+
+
+HARNESS = RclpyHarness(CONFIG, NS)
+spin_until = HARNESS.spin_until
 
 
 @pytest.fixture
 def ros():
     """rclpy.init with the node's command line on a domain of its own; every node destroyed after."""
-    def init(*params):
-        middleware_defaults()
-        args = ["--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}"]
-        for p in params:
-            args += ["-p", p]
-        rclpy.init(args=args, domain_id=next(_DOMAINS), signal_handler_options=SignalHandlerOptions.NO)
-    yield init
-    while _SPUN:
-        _SPUN.pop().destroy_node()
-    rclpy.try_shutdown()
-
-
-def spin_until(nodes, condition, timeout=20.0):
-    executor = SingleThreadedExecutor()
-    for n in nodes:
-        executor.add_node(n)
-        if n not in _SPUN:
-            _SPUN.append(n)
-    end = time.monotonic() + timeout
-    while not condition() and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    executor.shutdown(timeout_sec=0)
-    return condition()
+    yield HARNESS.init
+    HARNESS.close()
 
 
 class Peers:
@@ -126,7 +104,7 @@ def test_supervisor_equals_the_in_process_supervisor_whatever_the_arrival_order(
 def test_supervisor_parameters_are_read_only_with_descriptions(ros):
     ros()
     supervisor = SupervisorNode()
-    _SPUN.append(supervisor)
+    HARNESS._spun.append(supervisor)
     assert supervisor.get_parameter("estimator.gain").value == 0.5
     assert supervisor.get_parameter("switching.initial_index").value == 7
     for name in ("estimator.gain", "switching.hysteresis", "scenario.theta", "bank.nominal", "mode"):
@@ -140,7 +118,7 @@ def test_supervisor_parameters_are_read_only_with_descriptions(ros):
 
 def test_a_bad_supervisor_parameter_exits_2_naming_the_field():
     from multiamc_bringup.graph import workspace_environment
-    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next_domain()))
     exe = INSTALL / "multiamc_supervisor" / "lib" / "multiamc_supervisor" / "supervisor_node"
     out = subprocess.run([str(exe), "--ros-args", "--params-file", str(CONFIG), "-r", f"__ns:={NS}",
                           "-p", "scenario.theta:=7.0"], capture_output=True, text=True, env=env, timeout=60)
@@ -152,7 +130,7 @@ def test_a_bad_supervisor_parameter_exits_2_naming_the_field():
 def test_a_bad_field_of_the_supervisors_own_section_exits_2_naming_it(tmp_path):
     # the node's own section (/**/supervisor) wins over a plain -p, so the override comes as a second params file
     from multiamc_bringup.graph import workspace_environment
-    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next(_DOMAINS)))
+    env = dict(workspace_environment(INSTALL), ROS_DOMAIN_ID=str(next_domain()))
     exe = INSTALL / "multiamc_supervisor" / "lib" / "multiamc_supervisor" / "supervisor_node"
     extra = tmp_path / "bad.yaml"
     extra.write_text("/**/supervisor:\n  ros__parameters:\n    estimator:\n      filter_pole: 1.5\n")

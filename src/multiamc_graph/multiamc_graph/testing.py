@@ -1,0 +1,67 @@
+"""Graph nodes in-process on real rclpy, for the nodes' tests: a domain of its own per test, every node
+destroyed after (a node left over would still match the next test's)."""
+from __future__ import annotations
+
+import itertools
+import os
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from .node import middleware_defaults
+
+_DOMAINS = (1 + (os.getpid() * 7 + i) % 230 for i in itertools.count())
+
+
+def next_domain() -> int:
+    """A ROS_DOMAIN_ID not used before in this process."""
+    return next(_DOMAINS)
+
+
+class RclpyHarness:
+    """rclpy.init with a node's command line, spinning until a condition holds, and the cleanup.
+
+    Parameters
+    ----------
+    config : path-like
+        The params file.
+    namespace : str
+        The graph's namespace.
+    extra : str
+        ``-p`` parameters given on every init (e.g. ``settle_time:=0.0``).
+    """
+
+    def __init__(self, config, namespace: str, *extra: str):
+        self.config, self.namespace, self.extra = config, namespace, extra
+        self.domain = None
+        self._spun = []
+
+    def init(self, *params: str) -> None:
+        """rclpy.init as ``<node> --ros-args --params-file CONFIG -r __ns:=NS -p ...`` on a fresh domain."""
+        middleware_defaults()
+        args = ["--ros-args", "--params-file", str(self.config), "-r", f"__ns:={self.namespace}"]
+        for p in self.extra + params:
+            args += ["-p", p]
+        self.domain = next_domain()
+        rclpy.init(args=args, domain_id=self.domain, signal_handler_options=SignalHandlerOptions.NO)
+
+    def spin_until(self, nodes, condition, timeout: float = 20.0) -> bool:
+        """Spin ``nodes`` until ``condition()`` holds or ``timeout`` s pass; return ``condition()``."""
+        executor = SingleThreadedExecutor()
+        for n in nodes:
+            executor.add_node(n)
+            if n not in self._spun:
+                self._spun.append(n)
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        executor.shutdown(timeout_sec=0)
+        return condition()
+
+    def close(self) -> None:
+        """Destroy every node spun since init and shut rclpy down."""
+        while self._spun:
+            self._spun.pop().destroy_node()
+        rclpy.try_shutdown()

@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -12,7 +11,7 @@ import pytest
 
 from multiamc_bag import read_bag
 from multiamc_core.config import load_config
-from domains import INSTALL, ROOT, next_domain_id
+from domains import INSTALL, ROOT, next_domain_id, signal_when
 from multiamc_core.schemes import build_supervisor
 from multiamc_core.simulation import simulate
 from multiamc_bringup.graph import Graph, GraphError
@@ -48,25 +47,11 @@ def test_bad_values_are_rejected_counted_and_held(workspace, default_config_path
     assert abs(u[100] - ref.u[0, 100]) > 0
 
 
-def _kill_when(graph, name, at_step, sig=signal.SIGKILL):
-    def run():
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            rec = graph.recorder.recording if graph.recorder is not None else None
-            proc = graph.procs.get(name)
-            if proc is not None and rec is not None and rec.count("y") >= at_step:
-                proc.send_signal(sig)
-                return
-            time.sleep(0.02)
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    return thread
-
 
 def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(workspace, default_config_path,
                                                                               tmp_path):
     config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=20.0)
-    _kill_when(graph, "supervisor", 30)  # the restarted one has ~15 s to start, match and resume
+    signal_when(graph, "supervisor", 30, signal.SIGKILL)  # the restarted one has ~15 s to start, match and resume
     result = graph.run()
     assert result.failures == [] and len(result.restarts) == 1 and "supervisor" in result.restarts[0]
     rec = result.recording
@@ -98,7 +83,7 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
 
 def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_config_path, tmp_path):
     config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=5.0)
-    _kill_when(graph, "controller", 20)
+    signal_when(graph, "controller", 20, signal.SIGKILL)
     result = graph.run()
     assert any("controller" in f for f in result.failures)
     assert result.plant_report["deadline_misses"] >= 50 - len(result.recording.values["u"]) - 1
@@ -108,7 +93,7 @@ def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_conf
 
 def test_supervisor_killed_in_lockstep_stops_the_run_with_a_readable_bag(workspace, default_config_path, tmp_path):
     config, graph = _graph(default_config_path, tmp_path, duration=200.0)
-    _kill_when(graph, "supervisor", 300)
+    signal_when(graph, "supervisor", 300, signal.SIGKILL)
     with pytest.raises(GraphError, match="node supervisor exited with code -9"):
         graph.run()
     assert all(p.poll() is not None for p in graph.procs.values())

@@ -2,18 +2,16 @@
 import contextlib
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 import numpy as np
 import pytest
 
-from domains import INSTALL, ROOT, next_domain_id
+from domains import INSTALL, ROOT, next_domain_id, signal_when
 from multiamc_core.config import load_config
 from multiamc_core.simulation import simulate
 
@@ -258,26 +256,12 @@ def test_a_normal_run_has_no_traceback_anywhere(workspace, tmp_path):
     _logs_are_clean(tmp_path / "run")
 
 
-def _signal_when(graph, name, at_step, sig):
-    def run():
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            rec = graph.recorder.recording if graph.recorder is not None else None
-            proc = graph.procs.get(name)
-            if proc is not None and rec is not None and rec.count("y") >= at_step:
-                proc.send_signal(sig)
-                return
-            time.sleep(0.01)
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    return thread
-
 
 @pytest.mark.parametrize("name", ["plant", "supervisor", "controller"])
 def test_sigint_to_a_node_mid_run_exits_0_with_its_report_and_no_traceback(workspace, tmp_path, name):
     from multiamc_bringup.graph import GraphError
     config, graph, domain = _graph(tmp_path, duration=100.0)
-    _signal_when(graph, name, 200, signal.SIGINT)
+    signal_when(graph, name, 200, signal.SIGINT)
     with pytest.raises(GraphError, match=rf"node {name} exited with code 0 during the run|recording incomplete"):
         graph.run()
     assert graph.procs[name].returncode == 0

@@ -106,6 +106,22 @@ def _rihs01(schema) -> str:
         raise BagError(f"schema {schema.name!r}: cannot be parsed ({type(exc).__name__}: {exc})") from None
 
 
+def _offered_qos(bag, channel) -> list:
+    """The channel's ``offered_qos_profiles`` (rosbag2 v9: a YAML list of QoS mappings; none is [])."""
+    import yaml
+
+    from .storage import BagError
+
+    text = channel.metadata.get("offered_qos_profiles", "")
+    try:
+        profiles = yaml.safe_load(text) if text.strip() else []
+    except yaml.YAMLError as exc:
+        raise BagError(f"{bag}: channel {channel.topic!r}: offered_qos_profiles is not YAML ({exc})") from None
+    if not (isinstance(profiles, list) and all(isinstance(p, dict) for p in profiles)):
+        raise BagError(f"{bag}: channel {channel.topic!r}: offered_qos_profiles is not a list of QoS profiles")
+    return profiles
+
+
 def _custom_data(bag: Path, warn) -> dict[str, str]:
     from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, read_metadata
 
@@ -174,12 +190,9 @@ def recover(path, out=None, warn=None) -> Path:
     FileExistsError
         ``out`` exists.
     """
-    import shutil
     from pathlib import Path
 
-    from rosbags.rosbag2.metadata import parse_qos
-
-    from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, close_writer, open_writer
+    from .storage import SCENARIO_FILE, SCENARIO_KEY, BagError, BagStorage
 
     warn = warn or (lambda message: None)
     bag = Path(path)
@@ -197,25 +210,22 @@ def recover(path, out=None, warn=None) -> Path:
             raise BagError(f"{bag}: channel {channel.topic!r} refers to schema {channel.schema_id}, which has no record")
     hashes = {sid: _rihs01(schema) for sid, schema in found.schemas.items()
               if any(c.schema_id == sid for c in found.channels.values())}
-    writer = open_writer(out, custom)
+    qos = {cid: _offered_qos(bag, channel) for cid, channel in found.channels.items()}
+    writer = BagStorage(out, custom)
     try:
-        connections = {}
+        channels = {}
         for cid, channel in found.channels.items():
             schema = found.schemas[channel.schema_id]
-            qos = parse_qos(channel.metadata.get("offered_qos_profiles", ""))
-            connections[cid] = writer.add_connection(
+            channels[cid] = writer.add_topic(
                 channel.topic, schema.name, msgdef=schema.data.decode(), rihs01=hashes[channel.schema_id],
-                serialization_format=channel.message_encoding, offered_qos_profiles=qos)
+                serialization_format=channel.message_encoding, offered_qos_profiles=qos[cid])
         for message in found.messages:
-            writer.write(connections[message.channel_id], message.log_time, message.data)
-        close_writer(writer)
+            writer.write(channels[message.channel_id], message.log_time, message.data)
+        writer.close()
         if SCENARIO_KEY in custom:
             (out / SCENARIO_FILE).write_text(custom[SCENARIO_KEY] + "\n", encoding="utf-8")
     except BaseException:  # an error or a signal: leave no half-written bag behind
-        try:
-            writer.abort()
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
+        writer.abort()
         raise
     return out
 

@@ -1,80 +1,139 @@
 """The rosbag2 container: a version-9 bag directory with one zstd-chunked MCAP file.
 
-Wraps ``rosbags.rosbag2.Writer`` (0.11.9) for what it does not do itself: the
-``ros_distro: jazzy`` stamp (it writes ``rosbags``), chunks flushed to disk on
-demand (its own chunks close only at 1 MiB), and the run's scenario kept both
-in ``metadata.yaml`` ``custom_data`` and in a ``scenario.json`` written at open,
-so a bag whose writer was killed still says what it recorded.
+Written with public APIs only: mcap's ``Writer`` (profile ros2, ros2msg schemas,
+CDR, ``offered_qos_profiles`` and ``topic_type_hash`` in the channel metadata,
+the bag's metadata embedded as the ``rosbag2`` metadata record, as Jazzy's
+``rosbag2_storage_mcap`` writes it), ``metadata.yaml`` written here at close.
+The message definitions and type hashes come from the caller (rosbags'
+typestore for a recording). ``flush`` ends the chunk in progress and hands it
+to the OS, so a writer killed with SIGKILL loses only what came after.
+The run's scenario is kept both in ``metadata.yaml`` ``custom_data`` and in a
+``scenario.json`` written at open, so a bag whose writer was killed still says
+what it recorded.
 """
 from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import yaml
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Writer
-from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
-from rosbags.typesys import Stores, get_typestore
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
 
 ROS_DISTRO = "jazzy"
+BAG_VERSION = 9
 SCENARIO_KEY = "multiamc_scenario"  # custom_data key; the value is the scenario as JSON
 SCENARIO_FILE = "scenario.json"
 METADATA_FILE = "metadata.yaml"
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+CHUNK_SIZE = 1024 * 1024  # bytes; rosbag2_storage_mcap's default
 
-_INFINITE = QosTime(9223372036, 854775807)  # RMW_DURATION_INFINITE, as Jazzy writes it
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE, as Jazzy writes it
 
 
 class BagError(Exception):
     """A bag is missing, unreadable, or does not hold a complete run."""
 
 
-def offered_qos(depth: int) -> Qos:
-    """The loop's QoS (docs/graph.md): reliable, volatile, keep-last(``depth``)."""
-    return Qos(QosHistory.KEEP_LAST, depth, QosReliability.RELIABLE, QosDurability.VOLATILE, _INFINITE,
-               _INFINITE, QosLiveliness.AUTOMATIC, _INFINITE, False)
+def offered_qos(depth: int) -> list[dict]:
+    """The loop's QoS (docs/graph.md) as rosbag2 v9 stores it: reliable, volatile, keep-last(``depth``)."""
+    return [{"history": "keep_last", "depth": int(depth), "reliability": "reliable", "durability": "volatile",
+             "deadline": dict(_INFINITE), "lifespan": dict(_INFINITE), "liveliness": "automatic",
+             "liveliness_lease_duration": dict(_INFINITE), "avoid_ros_namespace_conventions": False}]
 
 
-def open_writer(path: Path, custom_data: dict[str, str]) -> Writer:
-    """Create the bag directory ``path`` and open a version-9 MCAP writer with zstd chunks.
+class BagStorage:
+    """One rosbag2 bag directory being written: ``<name>/<name>.mcap``, then ``metadata.yaml`` at close.
 
-    Raises FileExistsError if ``path`` exists (a bag is never overwritten).
+    Parameters
+    ----------
+    path : path-like
+        Bag directory to create. FileExistsError if it exists (a bag is never overwritten).
+    custom_data : dict of str to str
+        ``custom_data`` of the bag's metadata; :meth:`set_custom_data` changes it until close.
     """
-    path = Path(path)
-    if path.exists():
-        raise FileExistsError(f"{path}: already exists; not overwriting a bag")
-    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
-    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    for key, value in custom_data.items():
-        writer.set_custom_data(key, value)
-    writer.open()
-    storage = writer.storage
-    if not (hasattr(storage, "close_chunk") and hasattr(storage, "chunk") and hasattr(storage, "bio")):
-        writer.abort()
-        raise RuntimeError("this rosbags version's MCAP writer lacks close_chunk/chunk/bio (written for 0.11.9)")
-    close_storage = storage.close
-    # The MCAP file embeds a copy of metadata.yaml (record 'rosbag2'): stamp the distro there too.
-    storage.close = lambda version, text: close_storage(version, _with_distro(text))
-    return writer
 
+    def __init__(self, path, custom_data: dict[str, str]):
+        self.path = Path(path)
+        if self.path.exists() or self.path.is_symlink():
+            raise FileExistsError(f"{self.path}: already exists; not overwriting a bag")
+        self.path.mkdir(parents=True)
+        self.file = self.path / f"{self.path.name}.mcap"
+        self._stream = open(self.file, "xb")
+        self._mcap = McapWriter(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="ros2", library="multiamc")
+        self._custom = dict(custom_data)
+        self._schemas: dict[str, int] = {}
+        self._topics: list[dict] = []  # rosbag2 topic_metadata, by channel id - 1
+        self._counts: list[int] = []
+        self._first = self._last = None
 
-def flush_chunk(writer: Writer) -> None:
-    """Write the pending chunk (if it holds messages) and push it to the OS (survives SIGKILL)."""
-    storage = writer.storage
-    if storage.chunk.msgs:
-        storage.close_chunk()
-        storage.bio.flush()
+    def add_topic(self, topic: str, msgtype: str, *, msgdef: str, rihs01: str, offered_qos_profiles: list[dict],
+                  serialization_format: str = "cdr") -> int:
+        """Register a topic; returns its channel id for :meth:`write`.
 
+        ``msgdef`` is the ros2msg definition of ``msgtype`` (with its dependencies),
+        ``rihs01`` its type hash ('RIHS01_...'), ``offered_qos_profiles`` as from :func:`offered_qos`.
+        """
+        if msgtype not in self._schemas:
+            self._schemas[msgtype] = self._mcap.register_schema(msgtype, "ros2msg", msgdef.encode())
+        qos_text = yaml.safe_dump(offered_qos_profiles, sort_keys=False).strip() if offered_qos_profiles else ""
+        channel = self._mcap.register_channel(topic, serialization_format, self._schemas[msgtype],
+                                              {"offered_qos_profiles": qos_text, "topic_type_hash": rihs01})
+        self._topics.append({"name": topic, "type": msgtype, "serialization_format": serialization_format,
+                             "offered_qos_profiles": offered_qos_profiles, "type_description_hash": rihs01})
+        self._counts.append(0)
+        return channel
 
-def close_writer(writer: Writer) -> None:
-    """Close the writer, then rewrite ``metadata.yaml`` atomically with ``ros_distro: jazzy``."""
-    writer.close()
-    meta = writer.path / METADATA_FILE
-    info = yaml.safe_load(meta.read_text(encoding="utf-8"))
-    info["rosbag2_bagfile_information"]["ros_distro"] = ROS_DISTRO
-    write_atomically(meta, yaml.safe_dump(info, sort_keys=False))
+    def write(self, channel: int, log_time: int, data) -> None:
+        """Append one serialized message; its publish time is its log time (ns)."""
+        self._mcap.add_message(channel, log_time=log_time, data=bytes(data), publish_time=log_time)
+        self._counts[channel - 1] += 1
+        self._first = log_time if self._first is None else min(self._first, log_time)
+        self._last = log_time if self._last is None else max(self._last, log_time)
+
+    def flush(self) -> None:
+        """Write the chunk in progress (if it holds messages) and push it to the OS (survives SIGKILL)."""
+        self._mcap.flush()
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set one ``custom_data`` entry of the metadata written at close."""
+        self._custom[str(key)] = str(value)
+
+    def metadata(self) -> dict:
+        """``rosbag2_bagfile_information`` for what has been written so far (version 9, Jazzy)."""
+        start = self._first or 0
+        duration = {"nanoseconds": 0 if self._first is None else self._last - self._first}
+        count = sum(self._counts)
+        return {
+            "version": BAG_VERSION, "storage_identifier": "mcap", "relative_file_paths": [self.file.name],
+            "duration": duration, "starting_time": {"nanoseconds_since_epoch": start}, "message_count": count,
+            "topics_with_message_count": [{"topic_metadata": t, "message_count": n}
+                                          for t, n in zip(self._topics, self._counts)],
+            "compression_format": "", "compression_mode": "",
+            "files": [{"path": self.file.name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": duration, "message_count": count}],
+            "custom_data": dict(self._custom) or None, "ros_distro": ROS_DISTRO,
+        }
+
+    def close(self) -> None:
+        """Finish the MCAP file (metadata record, index, footer), then write ``metadata.yaml`` atomically."""
+        info = self.metadata()
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False).strip()})
+        self._mcap.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
+        write_atomically(self.path / METADATA_FILE,
+                         yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+
+    def abort(self) -> None:
+        """Close without finishing and delete the bag directory (nothing half-written stays)."""
+        try:
+            self._stream.close()
+        finally:
+            shutil.rmtree(self.path, ignore_errors=True)
 
 
 def write_atomically(path: Path, text: str) -> None:
@@ -85,12 +144,6 @@ def write_atomically(path: Path, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-
-
-def _with_distro(metadata_text: str) -> str:
-    info = yaml.safe_load(metadata_text)
-    info["ros_distro"] = ROS_DISTRO
-    return yaml.safe_dump(info, sort_keys=False).strip()
 
 
 def read_metadata(bag: Path) -> dict | None:

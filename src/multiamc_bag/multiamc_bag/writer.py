@@ -18,15 +18,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+from rosbags.typesys import Stores, get_typestore
 
 from multiamc_graph.topics import CLOCK, FLOAT64, FLOAT64_ARRAY, TOPICS
 
-from .storage import (SCENARIO_FILE, SCENARIO_KEY, TYPESTORE, close_writer, flush_chunk, offered_qos,
-                      open_writer, scenario_json, write_atomically)
+from .storage import SCENARIO_FILE, SCENARIO_KEY, BagStorage, offered_qos, scenario_json, write_atomically
 
 #: Relative topic name (or absolute, for /clock) -> message type: the graph's topic table.
 TOPIC_TYPES = {name: topic.type for name, topic in TOPICS.items()}
 HISTORY_TOPIC = "y_history"
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 _Float64 = TYPESTORE.types[FLOAT64]
 _Float64Array = TYPESTORE.types[FLOAT64_ARRAY]
@@ -105,9 +106,13 @@ class BagRecorder:
                 raise ValueError(f"scenario[{key!r}] = {stored[key]!r} contradicts the recorder's {value!r}")
         self.scenario = stored
         text = scenario_json(stored)
-        self._qos = [offered_qos(qos_depth)]
-        self._writer = open_writer(self.path, {SCENARIO_KEY: text})
-        write_atomically(self.path / SCENARIO_FILE, text + "\n")
+        self._qos = offered_qos(qos_depth)
+        self._writer = BagStorage(self.path, {SCENARIO_KEY: text})
+        try:
+            write_atomically(self.path / SCENARIO_FILE, text + "\n")
+        except BaseException:
+            self._writer.abort()
+            raise
         self._topics: dict[str, tuple] = {}
         self._flush_interval = float(flush_interval_s)
         self._next_flush = time.monotonic() + self._flush_interval
@@ -117,9 +122,10 @@ class BagRecorder:
             msgtype = TOPIC_TYPES[topic]
         except KeyError:
             raise ValueError(f"{self.path}: unknown topic {topic!r} (expected one of {', '.join(TOPIC_TYPES)})") from None
-        connection = self._writer.add_connection(full_topic(self.namespace, topic), msgtype, typestore=TYPESTORE,
-                                                 offered_qos_profiles=self._qos)
-        self._topics[topic] = entry = (connection, _ENCODERS[msgtype])
+        msgdef, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
+        channel = self._writer.add_topic(full_topic(self.namespace, topic), msgtype, msgdef=msgdef,
+                                         rihs01=TYPESTORE.hash_rihs01(msgtype), offered_qos_profiles=self._qos)
+        self._topics[topic] = entry = (channel, _ENCODERS[msgtype])
         return entry
 
     def write(self, topic: str, step: int, value) -> None:
@@ -146,13 +152,13 @@ class BagRecorder:
         entry = self._topics.get(topic) or self._add_topic(topic)
         self._write(topic, entry[0], step, data)
 
-    def _write(self, topic: str, connection, step: int, data) -> None:
+    def _write(self, topic: str, channel: int, step: int, data) -> None:
         if step < 0:
             raise ValueError(f"{self.path}: {topic}: step must be >= 0, got {step}")
         stamp = 0 if topic == HISTORY_TOPIC else int(step) * self._ts_ns
-        self._writer.write(connection, stamp, data)
+        self._writer.write(channel, stamp, data)
         if time.monotonic() >= self._next_flush:
-            flush_chunk(self._writer)
+            self._writer.flush()
             self._next_flush = time.monotonic() + self._flush_interval
 
     def update_scenario(self, **fields) -> None:
@@ -168,7 +174,7 @@ class BagRecorder:
         """Finish the bag (index, metadata.yaml with ros_distro jazzy). Idempotent."""
         writer, self._writer = self._writer, None
         if writer is not None:
-            close_writer(writer)
+            writer.close()
 
     def __enter__(self) -> "BagRecorder":
         return self

@@ -56,3 +56,52 @@ def test_metadata_is_jazzy_version_9(bags, scheme):
         assert (qos["reliability"], qos["durability"], qos["history"], qos["depth"]) == ("reliable", "volatile", "keep_last", 10)
     assert info["message_count"] == sum(t["message_count"] for t in topics.values())
     assert info["files"][0]["message_count"] == info["message_count"]
+
+
+def _shape(value):
+    """The structure of a YAML document: mapping keys and value types, recursively (lists by their first item)."""
+    if isinstance(value, dict):
+        return {k: _shape(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_shape(value[0])] if value else []
+    return type(value).__name__
+
+
+def test_metadata_has_the_layout_rosbags_writes_and_rosbags_reads_it_back(tmp_path, bags):
+    """Same content through rosbags' own Writer: the same metadata.yaml layout and values (but the distro)."""
+    from rosbags.interfaces import QosHistory, QosReliability
+    from rosbags.rosbag2 import Reader, Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+
+    ours = bags["appc"]
+    with Reader(ours) as reader:
+        connections = list(reader.connections)
+        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+        assert reader.ros_distro == "jazzy"
+    mine = yaml.safe_load((ours / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    custom = mine["custom_data"]
+    assert {c.topic for c in connections} == {k for k in TYPES if not k.endswith("/beta")}
+    assert len(messages) == 6 * 1000 + 1
+    reference = tmp_path / "appc"
+    writer = Writer(reference, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    for key, value in custom.items():
+        writer.set_custom_data(key, value)
+    with writer:
+        by_topic = {c.topic: writer.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, rihs01=c.digest,
+                                                   offered_qos_profiles=c.ext.offered_qos_profiles)
+                    for c in connections}
+        for topic, t, raw in messages:
+            writer.write(by_topic[topic], t, raw)
+    theirs = yaml.safe_load((reference / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert _shape(mine) == _shape(theirs)
+    assert theirs.pop("ros_distro") == "rosbags" and mine.pop("ros_distro") == "jazzy"
+    assert mine == theirs
+    for c in connections:  # rosbags' reader parsed the QoS we wrote
+        (qos,) = c.ext.offered_qos_profiles
+        assert (qos.history, qos.depth, qos.reliability) == (QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE)
+    with open(next(ours.glob("*.mcap")), "rb") as f:
+        channels = make_reader(f).get_summary().channels.values()
+    hashes = {t["topic_metadata"]["name"]: t["topic_metadata"]["type_description_hash"]
+              for t in mine["topics_with_message_count"]}
+    assert {c.topic: c.metadata["topic_type_hash"] for c in channels} == hashes

@@ -223,7 +223,7 @@ def test_recovery_takes_the_scenario_from_scenario_json_when_metadata_is_unreada
 
 
 def test_interrupted_recovery_leaves_nothing(tmp_path, good_bag, monkeypatch):
-    from rosbags.rosbag2 import Writer
+    from multiamc_bag.storage import BagStorage
     calls = []
 
     def interrupted_write(self, *args, **kwargs):
@@ -232,8 +232,8 @@ def test_interrupted_recovery_leaves_nothing(tmp_path, good_bag, monkeypatch):
             raise KeyboardInterrupt
         return original(self, *args, **kwargs)
 
-    original = Writer.write
-    monkeypatch.setattr(Writer, "write", interrupted_write)
+    original = BagStorage.write
+    monkeypatch.setattr(BagStorage, "write", interrupted_write)
     with pytest.raises(KeyboardInterrupt):
         recover(good_bag, tmp_path / "out")
     assert not (tmp_path / "out").exists()

@@ -60,7 +60,9 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     beta_steps = rec.steps["beta"]
     gap = sorted(set(range(200)) - set(beta_steps))
     assert gap and gap[0] >= 25 and max(beta_steps) == 199  # a gap, then the restarted supervisor to the end
-    assert rec.steps["diagnostics"] == beta_steps
+    # SIGKILL may land between a step's diagnostics and its β: that one step has diagnostics only
+    extra = sorted(set(rec.steps["diagnostics"]) - set(beta_steps))
+    assert set(beta_steps) <= set(rec.steps["diagnostics"]) and extra in ([], [gap[0]])
     assert result.node_reports["controller"]["held_commands"] >= len(gap)
     assert result.plant_report["deadline_misses"] <= 2
     # restarted from its initial estimates on the live signals of steps s..t-1: the in-process supervisor fed the

@@ -69,6 +69,7 @@ class SupervisorNode(GraphNode):
         self.outputs[k] = msg.data
         if self.step is None:
             self.step = k  # resuming: the first y places this supervisor in the run
+            self.get_logger().info(f"resuming: the first y is step {k}")
         self._run_ready_steps()
 
     def _on_u(self, msg, info) -> None:
@@ -79,10 +80,16 @@ class SupervisorNode(GraphNode):
         self._run_ready_steps()
 
     def _resume_from_signals(self) -> None:
-        """A restarted supervisor: take y(s+1..s+n) and u(s..s+n) as the history, then run from s + n + 1."""
-        n, s = self.order, self.step
-        t = s + n + 1
-        if not (all(k in self.outputs for k in range(s + 1, t)) and all(k in self.inputs for k in range(s, t))):
+        """A restarted supervisor: the first s (from its first y on) with y(s+1..s+n) and u(s..s+n) all
+        received gives the history; it runs from t = s + n + 1. (Its y and u subscriptions match at
+        different moments, so the first u it gets may be of a later step than its first y.)"""
+        n = self.order
+        last = max(self.outputs, default=self.step)
+        for s in range(self.step, last - n + 1):
+            t = s + n + 1
+            if all(k in self.outputs for k in range(s + 1, t)) and all(k in self.inputs for k in range(s, t)):
+                break
+        else:
             return
         past_y = [self.outputs[k] for k in range(t - 1, s, -1)]  # y(t-1), ..., y(t-n)
         past_u = [self.inputs[k] for k in range(t - 1, s - 1, -1)]  # u(t-1), ..., u(t-n-1)

@@ -101,6 +101,38 @@ def test_supervisor_equals_the_in_process_supervisor_whatever_the_arrival_order(
     assert report["steps"] == 30 and report["foreign"] == {"y": 2, "u": 0} and report["rejected"] == {}
 
 
+def test_a_restarted_supervisor_resumes_when_its_first_u_is_of_a_later_step_than_its_first_y(ros):
+    """Its y and u subscriptions match at different moments: here it gets y from step 2 on, u from step 3 on."""
+    from multiamc_core.schemes import build_supervisor
+    ros("mode:=realtime", "resume:=true")
+    config = load_config(CONFIG)
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    y, u = ref.y[0], ref.u[0]
+    peers = Peers()
+    for k in range(2):  # before the restarted supervisor exists: delivered to nobody (volatile)
+        peers.y.publish(Float64(data=float(y[k])))
+    for k in range(3):
+        peers.u.publish(Float64(data=float(u[k])))
+    supervisor = SupervisorNode()
+    nodes = [supervisor, *peers.nodes]
+    assert spin_until(nodes, lambda: peers.y.get_subscription_count() >= 1 and peers.u.get_subscription_count() >= 1
+                      and supervisor.ready)  # a restarted supervisor takes no y_history
+    end = 15
+    for k in range(2, end):
+        peers.y.publish(Float64(data=float(y[k])))
+    for k in range(3, end):
+        peers.u.publish(Float64(data=float(u[k])))
+    assert spin_until(nodes, lambda: supervisor.step == end)
+    n = config.family.order
+    t = 3 + n + 1  # the history is y(4..t-1) and u(3..t-1)
+    reference = build_supervisor(config, "multi-amc", [config.case])
+    reference.reset(y[t - 1:t - n - 1:-1][None], u[t - 1:t - n - 2:-1][None])
+    expected = [reference.step(y[k:k + 1], u[k - 1:k]).theta_sigma[0] for k in range(t, end)]
+    assert spin_until(nodes, lambda: len(peers.got["diagnostics"]) == len(peers.got["theta_sigma"]) == end - t)
+    assert [row[0] for row in peers.got["diagnostics"]] == list(range(t, end))
+    np.testing.assert_allclose(peers.got["theta_sigma"], expected, rtol=0, atol=1e-12)
+
+
 def test_supervisor_parameters_are_read_only_with_descriptions(ros):
     ros()
     supervisor = SupervisorNode()

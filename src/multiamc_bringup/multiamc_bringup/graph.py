@@ -23,6 +23,8 @@ from multiamc_graph.topics import DEPTH, NODES, graph_topics
 
 from multiamc_bag.signals import Interrupts
 
+from .shared_memory import clean_stale_files
+
 #: Package and executable of each node; started in this order (the plant starts the loop, so it goes last).
 EXECUTABLES = {"supervisor": ("multiamc_supervisor", "supervisor_node"),
                "controller": ("multiamc_controller", "controller_node"),
@@ -186,6 +188,11 @@ class Graph:
             self.procs[name] = subprocess.Popen(self._command(name) + list(extra), stdout=log,
                                                 stderr=subprocess.STDOUT, env=self.env)
 
+    def _clean_shared_memory(self) -> None:
+        """Remove dead processes' Fast DDS shared-memory files; what was done goes to logs/shm_clean.log."""
+        with open(self.out / "logs" / "shm_clean.log", "a") as log:
+            print(clean_stale_files(self.env), file=log)
+
     def log_tail(self, name: str, lines: int = 5) -> str:
         """The last lines a node printed."""
         path = self.logs.get(name)
@@ -220,6 +227,7 @@ class Graph:
         if self.record:
             with self.interrupts.protected():
                 self.bag = self._open_bag()
+        self._clean_shared_memory()
         context = Context()
         for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
             os.environ[name] = self.env[name]
@@ -318,6 +326,7 @@ class Graph:
                 if name == "supervisor" and len(self.restarts) < MAX_RESTARTS:
                     print(f"orchestrator: {message}; restarting it", file=sys.stderr, flush=True)
                     self.restarts.append(message)
+                    self._clean_shared_memory()  # the dead supervisor's files, before its successor starts
                     self._start(name, "-p", "resume:=true")
                     self.dead.discard(name)
                     continue

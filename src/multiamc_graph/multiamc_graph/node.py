@@ -34,6 +34,7 @@ PARENT_ENV = "MULTIAMC_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 LINGER_S = 0.2  # after the last step, before the node goes
 TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written
+MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
 
 
@@ -99,15 +100,22 @@ class GraphNode(Node):
     def when_matched(self, expected: list, then) -> None:
         """Call ``then()`` once every (publisher, count) has matched; fail with MatchTimeout after match_timeout."""
         timeout = self.runtime["match_timeout"]
-        deadline = time.monotonic() + timeout
+        started = time.monotonic()
+        deadline = started + timeout
         timer = None
+        told = False
 
         def check():
+            nonlocal told
             missing = [(p, c) for p, c in expected if p.get_subscription_count() < c]
             if not missing:
                 timer.cancel()
                 then()
-            elif time.monotonic() > deadline:
+            elif not told and time.monotonic() > started + MATCH_NOTICE_S:
+                told = True
+                self.get_logger().info("waiting for subscribers: " + ", ".join(
+                    f"{p.topic_name} {p.get_subscription_count()} of {c}" for p, c in missing))
+            if missing and time.monotonic() > deadline:
                 timer.cancel()
                 pub, count = missing[0]
                 self.fail(MatchTimeout(pub.topic_name, pub.get_subscription_count(), count, timeout))

@@ -252,7 +252,7 @@ def test_a_normal_run_has_no_traceback_anywhere(workspace, tmp_path):
     assert out.returncode == 0, out.stderr
     _no_traceback(out.stdout + out.stderr, "run_graph.py")
     logs = sorted((tmp_path / "run" / "logs").glob("*.log"))
-    assert [p.name for p in logs] == ["controller.log", "plant.log", "supervisor.log"]
+    assert [p.name for p in logs] == ["controller.log", "plant.log", "shm_clean.log", "supervisor.log"]
     _logs_are_clean(tmp_path / "run")
 
 

@@ -32,6 +32,17 @@ CHUNK_SIZE = 1024 * 1024  # bytes; rosbag2_storage_mcap's default
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE, as Jazzy writes it
 
 
+class _PlainDumper(yaml.SafeDumper):
+    """Writes a repeated value out again instead of as a YAML alias (``&id001`` / ``*id001``), as rosbag2 does."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
+
+
+def _yaml(value) -> str:
+    return yaml.dump(value, Dumper=_PlainDumper, sort_keys=False)
+
+
 class BagError(Exception):
     """A bag is missing, unreadable, or does not hold a complete run."""
 
@@ -78,7 +89,7 @@ class BagStorage:
         """
         if msgtype not in self._schemas:
             self._schemas[msgtype] = self._mcap.register_schema(msgtype, "ros2msg", msgdef.encode())
-        qos_text = yaml.safe_dump(offered_qos_profiles, sort_keys=False).strip() if offered_qos_profiles else ""
+        qos_text = _yaml(offered_qos_profiles).strip() if offered_qos_profiles else ""
         channel = self._mcap.register_channel(topic, serialization_format, self._schemas[msgtype],
                                               {"offered_qos_profiles": qos_text, "topic_type_hash": rihs01})
         self._topics.append({"name": topic, "type": msgtype, "serialization_format": serialization_format,
@@ -120,13 +131,13 @@ class BagStorage:
     def close(self) -> None:
         """Finish the MCAP file (metadata record, index, footer), then write ``metadata.yaml`` atomically."""
         info = self.metadata()
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(info, sort_keys=False).strip()})
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": _yaml(info).strip()})
         self._mcap.finish()
         self._stream.flush()
         os.fsync(self._stream.fileno())
         self._stream.close()
         write_atomically(self.path / METADATA_FILE,
-                         yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+                         _yaml({"rosbag2_bagfile_information": info}))
 
     def abort(self) -> None:
         """Close without finishing and delete the bag directory (nothing half-written stays)."""

@@ -39,7 +39,9 @@ def test_rosbags_and_mcap_read_the_same_messages(bags):
 
 @pytest.mark.parametrize("scheme", ["multi-amc", "appc"])
 def test_metadata_is_jazzy_version_9(bags, scheme):
-    info = yaml.safe_load((bags[scheme] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    text = (bags[scheme] / "metadata.yaml").read_text()
+    assert "&id" not in text and "*id" not in text  # no YAML aliases: every topic's QoS written out
+    info = yaml.safe_load(text)["rosbag2_bagfile_information"]
     assert info["version"] == 9 and info["storage_identifier"] == "mcap" and info["ros_distro"] == "jazzy"
     assert info["relative_file_paths"] == [f"{scheme}.mcap"]
     assert info["starting_time"]["nanoseconds_since_epoch"] == 0

@@ -17,7 +17,7 @@ from rosbags.highlevel import AnyReader
 
 from multiamc_core.metrics import RMS_WINDOW_S, convergence_time, diverged, rms_error, switch_count
 
-from .storage import METADATA_FILE, SCENARIO_KEY, BagError, read_metadata
+from .storage import METADATA_FILE, SCENARIO_KEY, BagError, bag_folder, read_metadata
 from .writer import HISTORY_TOPIC, full_topic, sample_time_ns
 
 SCALAR_TOPICS = ("y", "u", "y_ref", "theta_sigma")  # one message per step each (theta_sigma: p values)
@@ -139,14 +139,7 @@ def bag_directory(path) -> Path:
     directory holding an ``.mcap`` but no metadata.yaml is a bag whose writer
     did not finish (the error says how to rebuild it).
     """
-    bag = Path(path)
-    if not bag.exists():
-        raise BagError(f"{bag}: no such file or directory")
-    if not bag.is_dir():
-        if bag.suffix == ".mcap":
-            raise BagError(f"{bag}: a bare .mcap file, not a bag directory (a rosbag2 bag is a directory "
-                           "holding metadata.yaml and its .mcap file)")
-        raise BagError(f"{bag}: not a bag directory (a file)")
+    bag = bag_folder(path)
     has_meta = (bag / METADATA_FILE).is_file()
     mcaps = [p for p in bag.glob("*.mcap") if p.is_file()]
     if not has_meta:

@@ -144,18 +144,9 @@ def _custom_data(bag: Path, warn) -> dict[str, str]:
 
 def bag_mcap(path) -> Path:
     """The one .mcap file of the bag directory ``path``; a BagError says plainly what else ``path`` is."""
-    from pathlib import Path
+    from .storage import BagError, bag_folder
 
-    from .storage import BagError
-
-    bag = Path(path)
-    if not bag.exists():
-        raise BagError(f"{bag}: no such file or directory")
-    if not bag.is_dir():
-        if bag.suffix == ".mcap":
-            raise BagError(f"{bag}: a bare .mcap file, not a bag directory (a rosbag2 bag is a directory "
-                           "holding metadata.yaml and its .mcap file)")
-        raise BagError(f"{bag}: not a bag directory (a file)")
+    bag = bag_folder(path)
     files = sorted(p for p in bag.glob("*.mcap") if p.is_file())
     if not files:
         raise BagError(f"{bag}: not a bag directory (no .mcap file in it)")

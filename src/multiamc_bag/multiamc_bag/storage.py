@@ -176,12 +176,14 @@ def scenario_json(scenario: dict) -> str:
         raise ValueError(f"scenario must be JSON-serialisable: {exc}") from None
 
 
-def find_mcap(bag: Path) -> Path:
-    """The single ``.mcap`` file of a bag directory."""
-    bag = Path(bag)
+def bag_folder(path) -> Path:
+    """``path`` if it is a directory; otherwise a BagError that says plainly what it is instead."""
+    bag = Path(path)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such file or directory")
     if not bag.is_dir():
-        raise BagError(f"{bag}: not a bag directory")
-    files = sorted(bag.glob("*.mcap"))
-    if len(files) != 1:
-        raise BagError(f"{bag}: expected one .mcap file, found {len(files)}")
-    return files[0]
+        if bag.suffix == ".mcap":
+            raise BagError(f"{bag}: a bare .mcap file, not a bag directory (a rosbag2 bag is a directory "
+                           "holding metadata.yaml and its .mcap file)")
+        raise BagError(f"{bag}: not a bag directory (a file)")
+    return bag

@@ -288,7 +288,7 @@ def run_variant(base_text, variant, printed, runs, seeds, thetas) -> Result:
         out, w = monte_carlo(config, ["ideal", "noisy"], thetas, runs, seed)
         wall += w
         for r in out:
-            rows[seed, r.case, r.theta, r.scheme] = r
+            rows[seed, r.case, r.theta[0], r.scheme] = r
     return Result(variant, notes, departures(config, printed), checks, rows, list(seeds), list(thetas), wall)
 
 

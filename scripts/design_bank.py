@@ -175,7 +175,7 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
         merged[PLANT] = {k: v for k, v in merged[PLANT].items() if k != "initial_state_range"}
     shared["subsets"] = {"lower": _points(result.lower, p, "c"), "upper": _points(result.upper, p, "c")}
     shared["bank"] = {"design": "pole_placement", "nominal": _points(result.nominal, p, "c"), "pole": result.pole}
-    i0, worst = designer.initial_index(family, result.bank, 401 if p == 1 else 41)
+    i0, worst = designer.initial_index(family, result.bank)
     thetas = designer.monte_carlo_grid(result, plant, MONTE_CARLO_POINTS)
     shared["monte_carlo"] = {"thetas": _points(thetas, p, "t")}
     scenario = shared["scenario"]

@@ -43,9 +43,9 @@ def _improvement(ours, multi) -> str:
 
 
 def _theta_cell(theta, width: int) -> str:
-    if isinstance(theta, list):
-        return f"{'(' + ', '.join(f'{v:g}' for v in theta) + ')':>{width}}"
-    return f"{theta:>{width}g}"
+    if len(theta) == 1:
+        return f"{theta[0]:>{width}g}"
+    return f"{'(' + ', '.join(f'{v:g}' for v in theta) + ')':>{width}}"
 
 
 def format_table(rows, case: str) -> str:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import _cli
 from multiamc_bag.signals import Interrupted
+from multiamc_core.family import point_value
 from simulate import format_metrics, scenario_overrides, scenario_parser
 
 INSTALL = _cli.ROOT / "ros2_ws" / "install"
@@ -56,7 +57,7 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
     measured; ``error``: why the run failed)."""
     report = graph.reports.get("plant", {})
     summary = {
-        "scheme": config.scheme, "theta": config.theta_vector if config.parameter_count > 1 else config.theta,
+        "scheme": config.scheme, "theta": point_value(config.theta),
         "case": config.case, "seed": config.seed,
         "steps": config.steps, "mode": graph.mode, "namespace": graph.namespace, "config": config.source,
         "bag": str(graph.bag_path), "interrupted": graph.interrupts.interrupted,
@@ -149,7 +150,7 @@ def run_one(config, overrides, args, out: Path, interrupts, live=None) -> dict:
     except GraphError as exc:
         _cli.fail(str(exc), code=1)
 
-    theta = ",".join(f"{v:g}" for v in config.theta_vector) if hasattr(config, "theta_vector") else f"{config.theta:g}"
+    theta = ",".join(f"{v:g}" for v in config.theta)
     print(f"graph: {config.scheme}, θ* = {theta}, {config.case}, seed {config.seed}, {config.steps} steps, "
           f"{args.mode}, namespace {graph.namespace}", file=sys.stderr)
     try:
@@ -280,7 +281,7 @@ def main(argv=None, interrupts=None) -> int:
     _cli.require_verified_bank(config, args.accept_failed_checks)
     name = "compare" if args.compare else config.scheme
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    theta = "-".join(f"{v:g}" for v in getattr(config, "theta_vector", [config.theta]))
+    theta = "-".join(f"{v:g}" for v in config.theta)
     out = args.out or _cli.ROOT / "runs" / f"{name}_{config.case}_theta{theta}_seed{config.seed}_{stamp}"
     require_room(config, out, 3 if args.compare else 1)
     live = start_live_view(args, config)

@@ -85,8 +85,8 @@ def format_metrics(config, metrics: dict) -> str:
 def _theta(config) -> str:
     """θ* with its unit for one parameter, as a tuple for several."""
     if config.parameter_count == 1:
-        return f"{config.theta:g} {config.parameter_units[0]}"
-    return "(" + ", ".join(f"{v:g}" for v in config.theta_vector) + ")"
+        return f"{config.theta[0]:g} {config.parameter_units[0]}"
+    return "(" + ", ".join(f"{v:g}" for v in config.theta) + ")"
 
 
 class CsvStream:
@@ -157,14 +157,14 @@ def main(argv=None) -> int:
     from multiamc_core.design import SingularDesignError
     from multiamc_core.montecarlo import run_seed
     from multiamc_core.simulation import run_metrics
-    seed = config.seed if args.mc_run is None else run_seed(config.seed, config.theta_vector, args.mc_run)
+    seed = config.seed if args.mc_run is None else run_seed(config.seed, config.theta, args.mc_run)
     from tqdm import tqdm
     with tqdm(total=config.steps, unit="step", unit_scale=True, file=sys.stderr, leave=False,
               disable=args.no_progress or config.steps < 100_000) as bar:
         try:
             with (open(args.csv, "w", newline="") if args.csv else contextlib.nullcontext()) as f:
                 last = LastSample(CsvStream(f, config, config.scheme != "appc") if f else None)
-                metrics = run_metrics(config, config.scheme, [config.theta_vector], [config.case], [seed],
+                metrics = run_metrics(config, config.scheme, [config.theta], [config.case], [seed],
                                       on_step=bar.update, on_sample=last)
         except SingularDesignError as exc:
             _cli.fail(f"{config.source}: APPC: {exc}")

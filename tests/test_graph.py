@@ -50,7 +50,7 @@ def test_lockstep_graph_equals_the_in_process_simulation_for_two_parameters(work
     from domains import ROOT
     config, result = _run(workspace, ROOT / "config" / "two_cart_mass_grid.yaml", tmp_path, scheme=scheme,
                           theta=[0.6, 0.3], duration=30.0)
-    ref = simulate(config, scheme, [config.theta_vector], [config.case], [config.seed])
+    ref = simulate(config, scheme, [config.theta], [config.case], [config.seed])
     rec = result.recording.values
     assert np.array(rec["theta_sigma"]).shape == (300, 2)
     for topic, expected in (("y", ref.y[0]), ("u", ref.u[0]), ("theta_sigma", ref.theta_sigma[0])):

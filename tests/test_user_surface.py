@@ -292,7 +292,7 @@ def test_a_bad_config_file_gets_the_same_verdict_from_simulate_and_from_a_node(w
 def test_an_exponent_without_a_dot_is_a_number_and_a_seed_beyond_int64_is_refused():
     from multiamc_core.config import ConfigError, parse_config
     text = CONFIG.read_text(encoding="utf-8")
-    assert parse_config(text.replace("theta: 0.05 ", "theta: 5e-2 "), "f").theta == 0.05
+    assert parse_config(text.replace("theta: 0.05 ", "theta: 5e-2 "), "f").theta.tolist() == [0.05]
     with pytest.raises(ConfigError, match=r"scenario.seed: must fit a 64-bit integer"):
         parse_config(text.replace("seed: 0", f"seed: {2 ** 63}"), "f")
 

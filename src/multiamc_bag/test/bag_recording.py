@@ -15,7 +15,7 @@ SCHEMES = ("multi-amc", "amc", "appc")
 
 def run_theta(config):
     """θ* of the runs recorded for ``config``: THETA for p = 1, the configuration's θ* (p,) for p ≥ 2."""
-    return THETA if config.parameter_count == 1 else config.theta_vector
+    return THETA if config.parameter_count == 1 else config.theta
 
 
 def scenario(config, scheme: str, steps: int) -> dict:

@@ -34,7 +34,7 @@ def config_p2():
 
 @pytest.fixture(scope="session")
 def trajectories_p2(config_p2):
-    return {s: simulate(config_p2, s, np.atleast_2d(config_p2.theta_vector), ["ideal"], [0]) for s in SCHEMES}
+    return {s: simulate(config_p2, s, config_p2.theta[None], ["ideal"], [0]) for s in SCHEMES}
 
 
 @pytest.fixture(scope="session")

@@ -119,7 +119,7 @@ def test_p2_theta_per_component_and_beta_heat_map(bags_p2, config_p2, tmp_path, 
         assert [line.get_linestyle() for line in lines] == ["-", "-.", "--", ":"]
         for line, run in zip(lines, runs):
             np.testing.assert_array_equal(line.get_ydata(), run.theta_sigma[:, j])
-        assert list(lines[3].get_ydata()) == [config_p2.theta_vector[j]] * 2
+        assert list(lines[3].get_ydata()) == [config_p2.theta[j]] * 2
     heat = drawn["theta0.375_0.125_ideal_beta_map.png"]
     panels = [ax for ax in heat.axes if ax.images]
     assert [ax.get_title(loc="left") for ax in panels] == ["Multi-AMC", "AMC"]

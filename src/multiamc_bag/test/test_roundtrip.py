@@ -27,7 +27,7 @@ def test_arrays_equal_the_trajectories(scheme, recorded):
     assert run.steps == steps and run.sample_time == config.sample_time
     assert run.scenario == {**scenario(config, scheme, steps), "namespace": NAMESPACE, "sample_time": config.sample_time}
     assert run.parameter_count == p and run.parameter_names == list(config.parameter_names)
-    np.testing.assert_array_equal(run.theta_star, config.theta_vector if p > 1 else [0.05])
+    np.testing.assert_array_equal(run.theta_star, config.theta if p > 1 else [0.05])
     for name in ("y", "u", "y_ref"):
         np.testing.assert_array_equal(getattr(run, name), getattr(tr, name)[0], err_msg=name)
     assert run.theta_sigma.shape == (steps, p)

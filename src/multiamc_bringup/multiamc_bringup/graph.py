@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from multiamc_core.config import NODE_FIELDS
+from multiamc_core.family import point_value
 from multiamc_graph.environment import EnvironmentProblem, environment_domain_id
 from multiamc_graph.node import PARENT_ENV, middleware_defaults
 from multiamc_graph.topics import DEPTH, NODES, TOPICS, graph_topics
@@ -277,7 +278,7 @@ class Graph:
     def scenario(self) -> dict:
         """What the bag stores about the run."""
         c = self.config
-        return {"scheme": c.scheme, "theta": c.theta_vector.tolist() if c.parameter_count > 1 else float(c.theta),
+        return {"scheme": c.scheme, "theta": point_value(c.theta),
                 "parameters": list(c.parameter_names), "parameter_units": list(c.parameter_units),
                 "case": c.case, "seed": c.seed, "steps": c.steps,
                 "mode": self.mode, "config": c.source, "overrides": {k: str(v) for k, v in self.overrides.items()},
@@ -323,7 +324,7 @@ class Graph:
             self.recorder = Recorder(self.namespace, self.config.scheme, self.mode, self.config.sample_time,
                                      self.bag, context, self.interrupts.protected, steps=steps,
                                      live=None if self.live is None else self.live.log, clock_topic=self.clock_topic,
-                                     theta_star=self.config.theta_vector if self.plant == "own" else None)
+                                     theta_star=self.config.theta if self.plant == "own" else None)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(self.recorder)
             for name in self.nodes:

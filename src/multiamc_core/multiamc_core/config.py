@@ -28,11 +28,10 @@ import numpy as np
 import yaml
 
 from .design import ControllerBank, design_bank
-from .estimators import (ErrorBounds, EstimatorSettings, delay_error_gains, noise_error_gains, parameter_bounds,
-                         squared_weighted_sum)
+from .estimators import EstimatorSettings
 from .family import (AffinePlantFamily, AffineTransferFunction, TwoCart, TwoCartMass, box_vertices, format_box,
                      format_point, point_value, uncovered_point)
-from .polynomials import max_root_modulus, pad_left, power_of_linear
+from .polynomials import pad_left, power_of_linear
 from .switching import DEFAULT_FORGETTING, DEFAULT_WARMUP, SIGNALS
 
 SCHEMES = ("multi-amc", "amc", "appc")
@@ -146,8 +145,7 @@ class Config:
 
     Parameter points are arrays with the p parameters on the last axis:
     ``lower``/``upper``/``initial_estimates`` (N, p), ``amc_initial_estimate``
-    and ``appc_target_theta`` (p,). ``theta`` (θ* of the scenario) is a float
-    for p = 1 and an ndarray (p,) for p ≥ 2; :attr:`theta_vector` is always (p,).
+    and ``appc_target_theta`` (p,), ``theta`` (θ* of the scenario) (p,).
     """
 
     source: str
@@ -205,11 +203,6 @@ class Config:
     @property
     def parameter_units(self) -> tuple[str, ...]:
         return self.family.units
-
-    @property
-    def theta_vector(self) -> np.ndarray:
-        """θ* of the scenario, shape (p,)."""
-        return np.atleast_1d(np.asarray(self.theta, dtype=float))
 
     def points(self, thetas) -> np.ndarray:
         """Parameter points of a batch as (B, p), from any array of B·p numbers in that order (for p = 1 a flat
@@ -582,7 +575,7 @@ def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[st
         accept_failed_checks=accept_failed, printed_intervals=printed,
         appc_target_candidate=target_candidate, appc_target_theta=target_theta,
         reference_low=ref_low, reference_high=ref_high, reference_period=period, cases=cases,
-        scheme=scheme, theta=float(theta[0]) if p == 1 else theta, case=case, seed=seed, duration=duration,
+        scheme=scheme, theta=theta, case=case, seed=seed, duration=duration,
         initial_state_range=state_range, raw=raw, grid_points=grid_points, monte_carlo_thetas=mc_thetas,
         **supervisor,
     )
@@ -603,9 +596,7 @@ def _supervisor_fields(r: _Reader, family: AffinePlantFamily, n: int, lower, upp
     filter_pole = r.number(s, "estimator.filter_pole", rule="inside the unit circle (Λp Schur)", check=lambda v: abs(v) < 1)
     filter_gain = r.number(s, "estimator.filter_gain", **positive)
     dead_zone = r.number(s, "estimator.dead_zone", 0.0, rule=">= 0 (0: no dead zone)", check=lambda v: v >= 0)
-    lam = power_of_linear(filter_pole, family.order, filter_gain)
-    if not max_root_modulus(lam) < 1:
-        r.fail("estimator.filter_pole", "Λp must be Schur")
+    lam = power_of_linear(filter_pole, family.order, filter_gain)  # Λp, Schur: its n roots are filter_pole
     hysteresis = r.number(s, "switching.hysteresis", **positive)
     initial_index = r.integer(s, "switching.initial_index", rule=f"a candidate index in 1..{n}", check=lambda v: 1 <= v <= n)
     warmup = r.integer(s, "switching.warmup", DEFAULT_WARMUP, rule="a whole number of samples >= 0",
@@ -623,7 +614,7 @@ def _supervisor_fields(r: _Reader, family: AffinePlantFamily, n: int, lower, upp
             r.fail("multi_amc.initial_estimates", f"estimate {i + 1} = {point_value(th)} is outside its subset "
                    f"{format_box(lower[i], upper[i])}")
     amc_initial = r.point(s, "amc.initial_estimate", p, family.lower, family.upper)
-    _check_case_robustness(r, cases, gain, delta0, lam)
+    _check_case_robustness(r, cases, gain, delta0, filter_pole)
     return dict(estimator=EstimatorSettings(gain=gain, delta0=delta0, nd_weight=nd_weight, filter_poly=lam,
                                             dead_zone=dead_zone),
                 hysteresis=hysteresis, initial_index=initial_index - 1, initial_estimates=initial,
@@ -783,10 +774,11 @@ def _read_case_robustness(r: _Reader, g: str, p: str) -> dict:
     )
 
 
-def _check_case_robustness(r: _Reader, cases: dict, gain, delta0: float, lam) -> None:
+def _check_case_robustness(r: _Reader, cases: dict, gain, delta0: float, filter_pole: float) -> None:
     """Each robust option needs the bound it is derived from (errors name the field).
 
     ``gain``: Γ = γI (a float) or its diagonal (p,); the relative dead zone needs its largest entry < 2.
+    The delay bound needs δ0 > ρ², ρ the largest root modulus of Λp = filter_gain (z - filter_pole)^n: |filter_pole|.
     """
     for name, case in cases.items():
         p = f"cases.{name}."
@@ -799,34 +791,6 @@ def _check_case_robustness(r: _Reader, cases: dict, gain, delta0: float, lam) ->
                 shown = gain.tolist() if isinstance(gain, np.ndarray) else gain
                 r.fail(p + "dead_zone", f"'relative' needs estimator.gain < 2 (every entry of Γ; its threshold is "
                        f"2/(2 - Γ)), got {shown}")
-        if case.error_bound_delay > 0 and not delta0 > max_root_modulus(lam) ** 2:
-            r.fail("estimator.delta0", f"must exceed the squared largest root of Λp ({max_root_modulus(lam) ** 2:.4g}) "
+        if case.error_bound_delay > 0 and not delta0 > filter_pole ** 2:
+            r.fail("estimator.delta0", f"must exceed the squared largest root of Λp ({filter_pole ** 2:.4g}) "
                    f"for the delay bound of {p}error_bound_delay, got {delta0}")
-
-
-def case_error_bounds(config: Config, cases, lower, upper) -> ErrorBounds | None:
-    """Per-run :class:`ErrorBounds` of a batch whose runs have the given cases; None where no case uses them.
-
-    ``lower``, ``upper`` (N, p) are the estimators' boxes Ω_i. The derived n_d
-    weight bounds the delay's model error η = η_0 + Σ_j θ*_j η_j for every θ*
-    in them: |θ*_j| ≤ θ̄_j = max_i max(|L_ij|, |U_ij|) and |η_j| ≤ √G_j √n_d give
-    w = (√G_0 + Σ_j θ̄_j √G_j)², i.e. θ̄² G for the two carts (N_0 = 0, p = 1),
-    bit for bit as before the generalisation.
-    """
-    chosen = [config.cases[c] for c in cases]
-    if all(c.normalisation == "fixed" and c.dead_zone == "fixed" for c in chosen):
-        return None
-    est = config.estimator
-    lam = est.filter_poly
-    family = config.family
-    numerators = np.concatenate([family.num_base[None], family.num_slopes])
-    terms = np.flatnonzero(np.any(numerators != 0, axis=-1))  # the error terms that exist (N_0 = 0: no θ-free term)
-    theta_bar = parameter_bounds(np.asarray(lower, dtype=float).reshape(-1, family.parameter_count),
-                                 np.asarray(upper, dtype=float).reshape(-1, family.parameter_count)).max(axis=0)
-    delay = np.array([delay_error_gains(family, lam, c.error_bound_delay, est.delta0) for c in chosen])  # (B, p + 1)
-    noise = noise_error_gains(family, lam)[None, :] * np.array([c.error_bound_noise for c in chosen])[:, None]
-    derived = np.array([c.normalisation == "delay_bound" for c in chosen])
-    weight = squared_weighted_sum(theta_bar[terms], delay[:, terms])
-    return ErrorBounds(nd_weight=np.where(derived, weight, est.nd_weight), derived_nd=derived,
-                       delay_gain=delay, noise_gain=noise, relative=np.array([c.dead_zone == "relative" for c in chosen]),
-                       terms=terms)

@@ -22,6 +22,7 @@ itself is :func:`design.design_bank` of those nominal points, as the loader buil
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from itertools import product
 
@@ -37,6 +38,7 @@ POLES = (0.85, 0.8, 0.75, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4)  # tried slowest
 NOMINAL_WEIGHTS = (0.35, 0.5, 0.65)  # trial nominal points per axis (fraction of the box, log scale if positive)
 PROXY_POINTS = 5  # per axis: the grid on which trial nominal points are compared
 WIDEN_TRIES = 5
+INITIAL_INDEX_GRID = 1681  # points over Ω on which the initial candidate is chosen (41 × 41 for p = 2)
 SPLIT_SLACK = 0.003  # boxes are split until proven at M - SPLIT_SLACK, leaving room for the overlaps
 PEEL_STEPS = 6  # bisection steps on a peeled slab's width
 DIGITS = 4
@@ -280,15 +282,18 @@ def unstabilisable_point(family: AffinePlantFamily, lines: int = 21) -> np.ndarr
     return found[0] if len(found) else None
 
 
-def initial_index(family: AffinePlantFamily, bank: ControllerBank, points: int) -> tuple[int, np.ndarray]:
+def initial_index(family: AffinePlantFamily, bank: ControllerBank,
+                  grid_size: int = INITIAL_INDEX_GRID) -> tuple[int, np.ndarray]:
     """The candidate with the smallest worst max|root| over Ω's grid, and every candidate's worst (N,).
 
     The first steps run under the initial candidate whatever θ* is; the smaller
     its worst root over Ω, the milder the transient before the first switch
     (a candidate that destabilises part of Ω has a worst root above 1 there).
+    The grid has ⌈grid_size^(1/p)⌉ points per axis (41 × 41 for p = 2).
     """
     p = family.parameter_count
-    grid = box_grid(family.lower, family.upper, (points,) * p).reshape(-1, p)
+    per_axis = math.ceil(grid_size ** (1 / p) - 1e-9)
+    grid = box_grid(family.lower, family.upper, (per_axis,) * p).reshape(-1, p)
     loops = closed_loop(family, grid[:, None], bank.denominators, bank.numerators)
     worst = max_root_modulus(loops).max(axis=0)
     return int(np.argmin(worst)), worst

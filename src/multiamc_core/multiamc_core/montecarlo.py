@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .config import SCHEMES, Config
-from .family import TwoCart
+from .family import TwoCart, point_value
 from .paper import paper_value
 from .simulation import run_metrics
 
@@ -31,14 +31,14 @@ def run_seed(seed: int, theta, run: int) -> np.random.SeedSequence:
 class Row:
     """One line of Tables 2/3 (means over the runs that did not diverge).
 
-    ``theta`` is a float for p = 1 and a list of p floats for p ≥ 2.
+    ``theta`` is θ*, a tuple of p floats (a number in :meth:`as_dict`, for p = 1).
     ``rms_ci95`` and ``convergence_ci95`` are the 95 % t-intervals ``[lo, hi]``
     of the means (None with fewer than two finite runs); ``*_runs`` hold each
     run's value (None where it diverged or is undefined).
     """
 
     case: str
-    theta: float | list[float]
+    theta: tuple[float, ...]
     scheme: str
     rms: float | None
     rms_ci95: list[float] | None
@@ -52,7 +52,7 @@ class Row:
     paper_convergence_s: float | None
 
     def as_dict(self) -> dict:
-        return dict(self.__dict__)
+        return {**self.__dict__, "theta": point_value(self.theta)}
 
 
 def mean(values) -> float | None:
@@ -92,8 +92,7 @@ def monte_carlo(config: Config, cases: Sequence[str], thetas, runs: int, seed: i
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     points = config.points(thetas)
-    scalar = config.parameter_count == 1
-    labels = [float(t[0]) if scalar else [float(v) for v in t] for t in points]
+    labels = [tuple(float(v) for v in t) for t in points]
     grid = [(c, t, r) for c in cases for t in range(len(points)) for r in range(runs)]
     paper = isinstance(config.plant, TwoCart)
     start = time.perf_counter()
@@ -118,7 +117,7 @@ def monte_carlo(config: Config, cases: Sequence[str], thetas, runs: int, seed: i
                 ok = ~m["diverged"]
                 rms_runs = [float(v) if good else None for v, good in zip(m["rms"], ok)]
                 conv_runs = [float(v) if good and math.isfinite(v) else None for v, good in zip(m["convergence_s"], ok)]
-                paper_rms, paper_conv = paper_value(case, theta, scheme) if paper else (None, None)
+                paper_rms, paper_conv = paper_value(case, theta[0], scheme) if paper else (None, None)
                 rows.append(Row(case, theta, scheme, mean(rms_runs), t_interval(rms_runs), rms_runs,
                                 mean(conv_runs), t_interval(conv_runs), conv_runs,
                                 mean(m["switches"][ok]), int(np.count_nonzero(m["diverged"])), paper_rms, paper_conv))

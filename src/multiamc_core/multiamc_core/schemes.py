@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import Config, case_error_bounds
+from .config import Config
 from .design import closed_loop
-from .estimators import GradientEstimators
+from .estimators import (ErrorBounds, GradientEstimators, delay_error_gains, noise_error_gains, parameter_bounds,
+                         squared_weighted_sum)
 from .mixer import Mixer
 from .multicontroller import MixingMulticontroller, PolePlacementController
 from .supervisor import Supervisor, SupervisorOutput
@@ -60,15 +61,6 @@ def build_controller(config: Config, scheme: str, batch: int):
     raise ValueError(f"unknown scheme {scheme!r}")
 
 
-def initial_command(config: Config, scheme: str):
-    """The supervisor's command at step 0 (no update yet): β(θ_i0(0)) as a tuple of N floats, or for APPC
-    θ̂(0): a float for p = 1, a tuple of p floats for p ≥ 2."""
-    out = build_supervisor(config, scheme, [config.case]).held()
-    if scheme != "appc":
-        return tuple(out.beta[0])
-    return float(out.theta_sigma[0, 0]) if config.parameter_count == 1 else tuple(out.theta_sigma[0])
-
-
 def command_of(controller, output: SupervisorOutput) -> np.ndarray:
     """The part of the supervisor's output that ``controller`` consumes (β or θσ)."""
     return output.beta if controller.command == "beta" else output.theta_sigma
@@ -91,3 +83,31 @@ class Scheme:
         out = self.supervisor.step(y, u_prev)
         u = self.controller.step(np.asarray(y) - y_ref, command_of(self.controller, out))
         return u, out
+
+
+def case_error_bounds(config: Config, cases, lower, upper) -> ErrorBounds | None:
+    """Per-run :class:`ErrorBounds` of a batch whose runs have the given cases; None where no case uses them.
+
+    ``lower``, ``upper`` (N, p) are the estimators' boxes Ω_i. The derived n_d
+    weight bounds the delay's model error η = η_0 + Σ_j θ*_j η_j for every θ*
+    in them: |θ*_j| ≤ θ̄_j = max_i max(|L_ij|, |U_ij|) and |η_j| ≤ √G_j √n_d give
+    w = (√G_0 + Σ_j θ̄_j √G_j)², i.e. θ̄² G for the two carts (N_0 = 0, p = 1),
+    bit for bit as before the generalisation.
+    """
+    chosen = [config.cases[c] for c in cases]
+    if all(c.normalisation == "fixed" and c.dead_zone == "fixed" for c in chosen):
+        return None
+    est = config.estimator
+    lam = est.filter_poly
+    family = config.family
+    numerators = np.concatenate([family.num_base[None], family.num_slopes])
+    terms = np.flatnonzero(np.any(numerators != 0, axis=-1))  # the error terms that exist (N_0 = 0: no θ-free term)
+    theta_bar = parameter_bounds(np.asarray(lower, dtype=float).reshape(-1, family.parameter_count),
+                                 np.asarray(upper, dtype=float).reshape(-1, family.parameter_count)).max(axis=0)
+    delay = np.array([delay_error_gains(family, lam, c.error_bound_delay, est.delta0) for c in chosen])  # (B, p + 1)
+    noise = noise_error_gains(family, lam)[None, :] * np.array([c.error_bound_noise for c in chosen])[:, None]
+    derived = np.array([c.normalisation == "delay_bound" for c in chosen])
+    weight = squared_weighted_sum(theta_bar[terms], delay[:, terms])
+    return ErrorBounds(nd_weight=np.where(derived, weight, est.nd_weight), derived_nd=derived,
+                       delay_gain=delay, noise_gain=noise, relative=np.array([c.dead_zone == "relative" for c in chosen]),
+                       terms=terms)

@@ -57,7 +57,7 @@ def test_missing_file_and_bad_yaml(tmp_path):
 
 def test_overrides_apply_and_are_validated():
     cfg = load_config(CONFIG, {"scenario.theta": 0.5, "scenario.case": "noisy"})
-    assert cfg.theta == 0.5 and cfg.case == "noisy"
+    assert cfg.theta.tolist() == [0.5] and cfg.case == "noisy"
     with pytest.raises(ConfigError, match="scenario.thета|override of an unknown field"):
         load_config(CONFIG, {"scenario.thета": 0.5})
 

@@ -125,4 +125,4 @@ def test_valid_mutations_load(gain, delta0, h, theta, pole, i0, seed, delay, var
                                  (G, "cases.noisy.noise_variance", variance)]:
         _set(doc, section, path, value)
     config = _load(doc)
-    assert config.theta == theta and config.initial_index == i0 - 1 and config.cases["noisy"].input_delay == delay
+    assert config.theta.tolist() == [theta] and config.initial_index == i0 - 1 and config.cases["noisy"].input_delay == delay

@@ -131,7 +131,7 @@ def test_p2_errors_name_the_field(edit, field, rule):
 def test_theta_override_is_a_list_for_p2(mass):
     cfg = load_config(MASS, {"scenario.theta": [1.0, 0.5]})
     np.testing.assert_array_equal(cfg.theta, [1.0, 0.5])
-    assert cfg.parameter_count == 2 and cfg.theta_vector.shape == (2,)
+    assert cfg.parameter_count == 2 and cfg.theta.shape == (2,)
 
 
 # --- boxes, mixer, design --------------------------------------------------------------------------
@@ -350,7 +350,7 @@ def test_each_node_parses_its_own_parameters(name):
         cfg = parse_sections(split_parameters(flat, node), f"{node} parameters", node=node)
         np.testing.assert_array_equal(cfg.lower, full.lower)
         np.testing.assert_array_equal(cfg.bank.numerators, full.bank.numerators)
-        np.testing.assert_array_equal(cfg.theta_vector, full.theta_vector)
+        np.testing.assert_array_equal(cfg.theta, full.theta)
         assert (cfg.initial_state_range is None) == (node != "plant")
         assert (cfg.estimator is None) == (node != "supervisor")
         assert (cfg.appc_target_theta is None) == (node != "controller")

@@ -36,7 +36,7 @@ import yaml  # noqa: E402
 from scipy.signal import lfilter  # noqa: E402
 
 from multiamc_core.config import ConfigError, load_config, parse_config  # noqa: E402
-from multiamc_core.config import case_error_bounds  # noqa: E402
+from multiamc_core.schemes import case_error_bounds  # noqa: E402
 from multiamc_core.estimators import (ErrorBounds, delay_error_gain, delay_error_gains, noise_error_gain,  # noqa: E402
                                       noise_error_gains)
 from multiamc_core.family import AffinePlantFamily  # noqa: E402

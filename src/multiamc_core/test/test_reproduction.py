@@ -38,7 +38,7 @@ def test_default_bank_passes_and_the_printed_bank_fails(config, printed_config):
 @pytest.fixture(scope="module")
 def ideal_rows(config):
     rows, _ = monte_carlo(config, ["ideal"], PAPER_THETAS, runs=20, seed=0)
-    return {(r.theta, r.scheme): r for r in rows}
+    return {(r.theta[0], r.scheme): r for r in rows}
 
 
 def test_ideal_case_reproduces_table_2_orderings(ideal_rows):

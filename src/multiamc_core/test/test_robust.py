@@ -161,7 +161,7 @@ def test_robust_configuration_passes_the_bank_check_with_and_without_the_delay(r
 @pytest.fixture(scope="module")
 def robust_rows(robust):
     rows, _ = monte_carlo(robust, ["ideal", "noisy"], PAPER_THETAS, runs=4, seed=0)
-    return {(r.case, r.theta, r.scheme): r for r in rows}
+    return {(r.case, r.theta[0], r.scheme): r for r in rows}
 
 
 @pytest.mark.parametrize("case", ["ideal", "noisy"])

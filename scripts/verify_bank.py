@@ -9,7 +9,9 @@ of every loop on Ω_i, or a witness θ with its max|root| where nothing at or
 below --margin M is proven. The grid cross-check runs on each Ω_i's grid
 (vertices included): Ω_i ⊂ Θ_i, with the worst max|root| and where. Then the
 cover of Ω, assumption C2 (the blended loop is Schur on a dense grid of Ω)
-with its worst point, and Schur-ness of each R_i. Grids: the file's
+with its worst point, its sufficient proof over every overlap of the boxes
+(any weights β, see docs/bank_design.md; reported, the grid decides), and
+Schur-ness of each R_i. Grids: the file's
 verification.grid_points per coordinate; by default steps of 0.001 (C2: 0.0005)
 for p = 1 and 41 points per coordinate for p ≥ 2.
 
@@ -20,14 +22,14 @@ each Θ_i as the fraction of Ω's grid and of Ω_i's grid it stabilises.
 Exit status 0 when every check holds and every candidate is certified at
 ρ_i <= M (default: Schur, ρ_i < 1); 1 otherwise. --json OUT writes the family,
 the delay, each candidate's box, R, S, certified margin, witness and grid worst
-point, the cover and C2.
+point, the cover and C2 (with "certified" and the overlap cells not proven).
 
 With --propose it also proposes subsets Ω_i that lie inside the stability
 intervals Θ_i computed with the --delay, and still cover Ω. Rule (log scale):
 shrink each Θ_i = [a, b] by the relative margin m to [a(1+m), b/(1+m)];
 make each overlap Ω_i ∩ Ω_{i+1} the middle fraction f (--overlap, default 0.5)
 of the neighbours' shrunk common stretch, centred on its geometric centre;
-Ω_1 starts at min Ω and Ω_N ends at max Ω.With --shrink the given m is used,
+Ω_1 starts at min Ω and Ω_N ends at max Ω. With --shrink the given m is used,
 otherwise the smallest m of 0.05, 0.10, ..., 0.30 whose subsets pass every check
 (with the delay and without). The exit status is then that of the proposal.
 --propose is 1-D only (p = 1).
@@ -122,6 +124,7 @@ def _interval_text_report(config, report, args) -> list[str]:
         bad = report.c2_failures[:, 0]
         print(f"Assumption C2 (blended loop Schur for every θ in Ω): FAILS on {bad.size} grid points in "
               f"[{bad.min():.4g}, {bad.max():.4g}]; worst max|root| = {report.c2_worst_root:.4f} {where}")
+    print(_c2_certificate_text(report))
     failures = []
     for c in report.candidates:
         why = []
@@ -164,12 +167,28 @@ def _box_text_report(config, report, args) -> list[str]:
     else:
         print(f"Assumption C2 (blended loop Schur for every θ in Ω): FAILS on {len(report.c2_failures)} of "
               f"{report.c2_points} grid points; worst max|root| = {report.c2_worst_root:.4f} {where}")
+    print(_c2_certificate_text(report))
     failures = [f"C{c.index + 1}: " + ", ".join(filter(None, [
         f"Ω_{c.index + 1} ⊄ Θ_{c.index + 1} ({100 * (1 - c.subset_fraction):.1f}% of its grid unstable, worst "
         f"{c.grid_worst:.4f} at {format_point(c.grid_worst_at)})" if not c.subset_inside else "",
         f"R_{c.index + 1} not Schur" if not c.r_schur else ""]))
         for c in report.candidates if not (c.subset_inside and c.r_schur)]
     return failures + _bank_failures(report, format_point(report.c2_worst_theta))
+
+
+def _c2_certificate_text(report) -> str:
+    """The line of C2's sufficient proof over the overlaps (mapping theorem + edge theorem, any β)."""
+    from multiamc_core.family import format_box
+    cert = report.c2_certificate
+    head = "C2 certificate (any blend of the boxes holding θ, mapping + edge theorem)"
+    if cert.cells == 0:
+        return f"{head}: no overlaps"
+    if cert.proven:
+        return f"{head}: proven on all {cert.cells} overlap cells"
+    first = cert.unproven[0]
+    return (f"{head}: not proven on {len(cert.unproven)} of {cert.cells} overlap cells, e.g. "
+            f"{format_box(first.lower, first.upper)} (C{', C'.join(str(i + 1) for i in first.active)}); "
+            "the grid check above stands there")
 
 
 def _bank_failures(report, c2_where: str) -> list[str]:
@@ -233,7 +252,10 @@ def _write_json(path, config, report) -> None:
             "grid_worst": c.grid_worst, "grid_worst_at": listed(c.grid_worst_at),
         } for c in report.candidates],
         "cover": report.covers,
-        "c2": {"holds": report.c2_holds, "worst": report.c2_worst_root, "at": listed(report.c2_worst_theta)},
+        "c2": {"holds": report.c2_holds, "worst": report.c2_worst_root, "at": listed(report.c2_worst_theta),
+               "certified": report.c2_certificate.proven, "overlap_cells": report.c2_certificate.cells,
+               "unproven_cells": [{"lower": listed(c.lower), "upper": listed(c.upper),
+                                   "candidates": [i + 1 for i in c.active]} for c in report.c2_certificate.unproven]},
     }
     try:
         with open(path, "w") as stream:

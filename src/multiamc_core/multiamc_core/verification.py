@@ -5,7 +5,8 @@ exact certificate over its box Ω_i (module certificate: the edge theorem, the
 certified margin by bisection), the grid cross-check on Ω_i, the candidate's
 stability region Θ_i sampled on a grid of a region (Ω unless asked otherwise),
 Schur R_i, the cover of Ω and assumption C2 (the blended loop is Schur) on a
-dense grid of Ω.
+dense grid of Ω, with the sufficient proof of C2 over the overlaps beside it
+(module blend_certificate).
 
 :func:`startup_check`, the gate the scripts run at every start: each box
 proven Schur at the radius 1 (no bisection, no grid), Schur R_i, the cover, and
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .blend_certificate import BlendCertificate, certify_blends
 from .certificate import Certificate, certify, prove
 from .design import closed_loop
 from .family import box_grid, format_point, uncovered_point
@@ -174,6 +176,7 @@ class BankReport(_BankWide):
     c2_failures: np.ndarray  # (F, p): points of C2's grid where the blended loop is not Schur
     grid_points: tuple[int, ...]  # per coordinate, over Ω
     region: np.ndarray  # (G, p): the grid on which each region_stable is sampled
+    c2_certificate: BlendCertificate  # the sufficient proof of C2 over the overlaps (module blend_certificate)
 
     @property
     def single_candidate_suffices(self) -> bool:
@@ -223,7 +226,8 @@ def verify_bank(config: Config, delay: int = 0, margin: float = 1.0, region=None
     return BankReport(uncovered=uncovered_point(config.lower, config.upper, family.lower, family.upper),
                       c2_worst_root=float(worst[k]), c2_worst_theta=grid[k], c2_points=len(grid), candidates=candidates,
                       margin=margin, delay=delay, c2_failures=grid[worst >= 1],
-                      grid_points=grid_points(config, family.lower, family.upper), region=region_grid)
+                      grid_points=grid_points(config, family.lower, family.upper), region=region_grid,
+                      c2_certificate=certify_blends(family, bank, config.lower, config.upper, delay))
 
 
 def stable_intervals(report: BankReport) -> list[list[tuple[float, float]]]:

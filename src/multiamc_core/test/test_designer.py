@@ -65,7 +65,8 @@ def test_a_minimal_two_parameter_input_becomes_a_complete_verified_scenario(tmp_
     assert load_script("verify_bank").main([str(out), "--margin", "0.95", "--json", str(report)]) == 0
     document = json.loads(report.read_text())
     assert set(document) == {"family", "delay", "candidates", "cover", "c2"}
-    assert document["cover"] and document["c2"]["holds"]
+    assert document["cover"] and document["c2"]["holds"] and document["c2"]["overlap_cells"] > 0
+    assert document["c2"]["certified"] == (document["c2"]["unproven_cells"] == [])
     assert all(c["certified_margin"] <= 0.95 and c["witness"] is None for c in document["candidates"])
     assert all(c["grid_worst"] <= c["certified_margin"] for c in document["candidates"])
     capsys.readouterr()

@@ -1,0 +1,137 @@
+"""A sufficient certificate of assumption C2 (the blended loop is Schur) over every overlap of the boxes.
+
+With the candidates A active and frozen weights β on the simplex Δ_A (β_i ≥ 0,
+Σ β_i = 1), the multicontroller Σ β_i S_i/R_i closes the loop
+
+    P(z; θ, β) = Σ_{i∈A} β_i Q_i(z; θ),   Q_i = Π_{j∈A∖i} R_j · (z^τ D0(z, θ) R_i + N0(z, θ) S_i)
+
+(the D0 term is written with Σ β_i = 1). P is affine in θ for fixed β and
+linear in β for fixed θ: it is multi-affine. By the mapping theorem (Zadeh and
+Desoer; Bhattacharyya, Chapellat and Keel, 1995, ch. 11) its coefficient vector
+over a box B of θ times Δ_A lies in the convex hull of the K = |A|·2^d vertex
+polynomials Q_i(θ_v), θ_v the corners of B. That hull is a polytope of
+polynomials of one degree (every generator has the leading coefficient
+lead D0(θ_v), which keeps one sign on Ω), so by the edge theorem (Bartlett, Hollot
+and Lin, 1988) all its roots lie in |z| < ρ if they do on its edges. Every edge
+joins two generators, so deciding every pair with
+:func:`~multiamc_core.certificate.edge_crossings` is sufficient. Where it
+succeeds C2 is proven for every β, not only the mixer's β(θ); where it fails
+nothing is shown and the grid check stands.
+
+Cells: Ω is cut at every box bound, coordinate by coordinate. Each cell of that
+arrangement, of any dimension (in each coordinate an interval between two
+consecutive cuts, or one cut), has one set A of the closed boxes that contain
+it. The mixer's β(θ) is supported on the set of the cell whose relative interior
+holds θ: a bump is positive only inside its open box, and where every bump
+vanishes β splits among the closed boxes holding θ. Cells with one box are that
+candidate's own loop (its certificate covers them); a cell with the set of a
+larger cell that contains it lies in that cell's hull and is not checked again.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations, product
+
+import numpy as np
+
+from .certificate import edge_crossings
+from .design import closed_loop
+from .family import box_vertices
+from .polynomials import max_root_modulus, multiply
+
+
+@dataclass(frozen=True)
+class BlendCell:
+    """One cell of the arrangement: the box [lower, upper] (some coordinates may be equal) and its boxes A."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    active: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class BlendCertificate:
+    """Result of :func:`certify_blends`.
+
+    Attributes
+    ----------
+    cells : int
+        Cells with two or more boxes that were decided (the others are inside them or single-candidate).
+    unproven : list of BlendCell
+        The cells whose hull is not proven at the radius (empty: C2 is proven on all of Ω).
+    radius : float
+        The radius ρ of the test (1: Schur).
+    """
+
+    cells: int
+    unproven: list[BlendCell]
+    radius: float
+
+    @property
+    def proven(self) -> bool:
+        return not self.unproven
+
+
+def arrangement_cells(lower, upper, omega_low, omega_high) -> list[BlendCell]:
+    """The cells of Ω cut at every box bound that lie in two or more closed boxes and in no larger cell with the
+    same boxes (see the module docstring). ``lower``, ``upper``: the boxes (N, p)."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    p = lower.shape[1]
+    pieces = []  # per coordinate: (low, high) pieces, intervals and single cuts
+    for c in range(p):
+        cuts = np.unique(np.clip(np.concatenate([lower[:, c], upper[:, c], [omega_low[c], omega_high[c]]]),
+                                 omega_low[c], omega_high[c]))
+        pieces.append([(a, b) for a, b in zip(cuts[:-1], cuts[1:])] + [(a, a) for a in cuts])
+
+    def boxes_of(low, high):
+        return tuple(int(i) for i in np.flatnonzero(np.all((lower <= low) & (high <= upper), axis=1)))
+
+    cells = []
+    for choice in product(*pieces):
+        low, high = np.array([piece[0] for piece in choice]), np.array([piece[1] for piece in choice])
+        active = boxes_of(low, high)
+        if len(active) < 2:
+            continue
+        larger = False  # a cell one dimension up (a cut widened to a neighbouring interval) with the same boxes
+        for c in np.flatnonzero(low == high):
+            for piece in pieces[c]:
+                if piece[0] < piece[1] and (piece[0] == low[c] or piece[1] == low[c]):
+                    wide_low, wide_high = low.copy(), high.copy()
+                    wide_low[c], wide_high[c] = piece
+                    larger |= boxes_of(wide_low, wide_high) == active
+        if not larger:
+            cells.append(BlendCell(low, high, active))
+    return cells
+
+
+def hull_generators(family, bank, cell: BlendCell, delay: int = 0) -> np.ndarray:
+    """The vertex polynomials Q_i(θ_v) of the cell's hull, (|A|·2^d, degree + 1), descending powers."""
+    corners = np.unique(box_vertices(cell.lower, cell.upper), axis=0)
+    out = []
+    for i in cell.active:
+        others = np.array([1.0])
+        for j in cell.active:
+            if j != i:
+                others = multiply(others, bank.denominators[j])
+        out.append(multiply(closed_loop(family, corners, bank.denominators[i], bank.numerators[i], delay), others))
+    return np.concatenate(out)
+
+
+def prove_hull(generators: np.ndarray, rho: float = 1.0) -> bool:
+    """Are all roots of every member of conv(generators) in |z| < ρ? Sufficient: every generator inside, the
+    leading coefficients of one sign, and no pair's segment crossing |z| = ρ."""
+    lead = generators[:, 0]
+    if not (np.all(lead > 0) or np.all(lead < 0)):
+        return False
+    if np.any(max_root_modulus(generators) >= rho):
+        return False
+    return all(edge_crossings(generators[a], generators[b], rho).size == 0
+               for a, b in combinations(range(len(generators)), 2))
+
+
+def certify_blends(family, bank, lower, upper, delay: int = 0, rho: float = 1.0) -> BlendCertificate:
+    """Decide C2 on every overlap cell of the boxes [lower_i, upper_i] (N, p) of ``bank`` over ``family``'s Ω
+    (see the module docstring), with an input delay of ``delay`` samples."""
+    cells = arrangement_cells(lower, upper, family.lower, family.upper)
+    unproven = [cell for cell in cells if not prove_hull(hull_generators(family, bank, cell, delay), rho)]
+    return BlendCertificate(cells=len(cells), unproven=unproven, radius=rho)

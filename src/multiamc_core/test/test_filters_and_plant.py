@@ -24,7 +24,9 @@ def test_direct_form_matches_lfilter_from_a_history(seed, order):
     ours = np.array([f.step(x[:, k]) for k in range(60)]).T
     for r in range(3):
         ref, _ = lfilter(b, a, x[r], zi=lfiltic(b, a, y=past_y[r], x=past_x[r]))
-        np.testing.assert_allclose(ours[r], ref, rtol=1e-10, atol=1e-10)
+        # the two orders of summation differ by rounding, which scales with the largest sample (roots near ±0.95
+        # give samples in the thousands that cancel to a few units)
+        np.testing.assert_allclose(ours[r], ref, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(ref).max()))
 
 
 def test_direct_form_per_run_coefficients_change_between_steps():

@@ -23,14 +23,14 @@ class Mixer:
 
     Parameters
     ----------
-    lower, upper : array_like, shape (N, p), or (N,) for p = 1
+    lower, upper : array_like, shape (N, p)
         Subset bounds L_i < U_i (coordinate-wise).
     """
 
     def __init__(self, lower, upper):
-        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        self.lower = lower[:, None] if lower.ndim == 1 else lower
-        self.upper = upper[:, None] if upper.ndim == 1 else upper
+        self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        if self.lower.ndim != 2 or self.lower.shape != self.upper.shape:
+            raise ValueError(f"the boxes' bounds must both be (N, p), got {self.lower.shape} and {self.upper.shape}")
         self._centre = (self.lower + self.upper) / 2
         self._half = (self.upper - self.lower) / 2
         self._omega = (self.lower.min(axis=0), self.upper.max(axis=0))

@@ -154,3 +154,15 @@ def test_verify_bank_shows_progress_on_a_large_bank(tmp_path, capsys, monkeypatc
     err = capsys.readouterr().err
     assert "checked 64/64 candidates" in err
     assert err.count("checked ") >= 10  # every tenth of the bank
+
+
+def test_the_shipped_scalar_design_is_what_its_command_makes(tmp_path, monkeypatch):
+    """config/two_cart_designed.yaml opens with the command that made it: run again, it writes the same file."""
+    monkeypatch.chdir(ROOT)
+    shipped = (ROOT / "config/two_cart_designed.yaml").read_text()
+    command = shipped.splitlines()[0].removeprefix("# Made by: scripts/design_bank.py ").split()
+    out = tmp_path / "again.yaml"
+    arguments = command[:command.index("--out")] + ["--out", str(out)]
+    assert load_script("design_bank").main(arguments) == 0
+    again = out.read_text().replace(str(out), "config/two_cart_designed.yaml")
+    assert again == shipped

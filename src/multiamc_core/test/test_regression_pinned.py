@@ -10,7 +10,8 @@ were rewritten when issue 12 was merged after issue 9, which changed
 config/two_cart_robust.yaml (derived n_d weight, signal (14)): they are the
 outputs of the scalar-θ core with issue 9 (main at da35b49), with the same
 commands. The verify_two_cart_robust_* outputs were regenerated too and came
-out unchanged (issue 9 kept the subsets).
+out unchanged (issue 9 kept the subsets). The verify outputs are compared
+without the line of C2's overlap certificate, which came later (issue 18).
 """
 import json
 import pathlib
@@ -27,20 +28,30 @@ def _masked(text: str) -> str:
     return re.sub(r"seed (\d+), [0-9.]+ s wall", r"seed \1, <wall> s wall", text)
 
 
+def _without_c2_certificate(text: str) -> str:
+    """The report as the pinned files have it: the C2 certificate line (added after them, issue 18) taken out,
+    after checking that each report has exactly one."""
+    lines = text.splitlines(keepends=True)
+    added = [line for line in lines if line.startswith("C2 certificate (")]
+    assert len(added) == text.count("Assumption C2 ("), added
+    return "".join(line for line in lines if line not in added)
+
+
 @pytest.mark.parametrize("name, delay", [(c, d) for c in ("two_cart", "two_cart_robust", "paper_as_printed")
                                          for d in (0, 1)])
 def test_verify_bank_output_unchanged(name, delay, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     status = load_script("verify_bank").main([f"config/{name}.yaml", "--delay", str(delay)])
     expected = (EXPECTED / f"verify_{name}_delay{delay}.txt").read_text()
-    assert capsys.readouterr().out == expected
+    assert _without_c2_certificate(capsys.readouterr().out) == expected
     assert status == (0 if "\nPASS" in expected else 1)
 
 
 def test_verify_bank_proposal_unchanged(capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     load_script("verify_bank").main(["config/two_cart.yaml", "--delay", "1", "--propose"])
-    assert capsys.readouterr().out == (EXPECTED / "verify_two_cart_delay1_propose.txt").read_text()
+    out = _without_c2_certificate(capsys.readouterr().out)
+    assert out == (EXPECTED / "verify_two_cart_delay1_propose.txt").read_text()
 
 
 @pytest.mark.parametrize("name", ["two_cart", "two_cart_robust"])

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -77,6 +78,21 @@ def find_executable(package: str, executable: str, env: dict[str, str]) -> Path:
     if not exe.exists():
         raise GraphError(f"package {package} has no executable {executable} in {exe.parent}")
     return exe
+
+
+def node_command(package: str, executable: str, env: dict[str, str]) -> list[str]:
+    """How the graph starts a node: the module of ``ros2 run package executable``'s console script (by this
+    project's convention ``package.executable``, whose ``main`` is the entry point) as ``python -m``, run by the
+    script's own interpreter. The script would first import importlib.metadata to look its entry point up, about
+    0.13 s of CPU per node on a 2-core machine; the module and the interpreter are the same."""
+    exe = find_executable(package, executable, env)
+    try:
+        first = exe.read_text(encoding="utf-8", errors="replace").splitlines()[0]
+    except (OSError, IndexError):
+        first = ""
+    if not first.startswith("#!"):
+        raise GraphError(f"{exe} is not a Python console script (no #! line): rebuild the workspace (./scripts/build)")
+    return [*shlex.split(first[2:]), "-m", f"{package}.{executable}"]
 
 
 def owner_of(field_name: str) -> str | None:
@@ -215,7 +231,7 @@ class Graph:
     def _command(self, name: str) -> list[str]:
         package, executable = EXECUTABLES[name]
         files = [self.config.source, self._parameters_file(name)]
-        return [str(find_executable(package, executable, self.env)), "--ros-args",
+        return [*node_command(package, executable, self.env), "--ros-args",
                 *ros_arguments(files, self.namespace, remaps={"/clock": self.clock_topic})]
 
     @property

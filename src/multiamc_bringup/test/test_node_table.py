@@ -4,6 +4,7 @@ The `launch` package is not on PyPI, so the launch file is loaded here with stan
 launch_ros that record what it asks for; it was not run by `ros2 launch`.
 """
 import importlib.util
+import shlex
 import sys
 import types
 from pathlib import Path
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from multiamc_bringup.graph import Graph, find_executable, workspace_environment
+from multiamc_bringup.graph import Graph, find_executable, node_command, workspace_environment
 from multiamc_bringup.node_table import NODE_TABLE
 from multiamc_core.config import load_config
 from multiamc_graph.topics import NODES
@@ -31,7 +32,11 @@ def test_the_table_names_every_node_once_with_the_plant_last_and_its_executable_
         exe = find_executable(entry.package, entry.executable, env)
         assert exe.parts[-3:] == ("lib", entry.package, entry.executable)
         setup = (ROOT / "src" / entry.package / "setup.py").read_text()
-        assert f'"{entry.executable} = {entry.package}.' in setup, entry  # a console script of its package
+        # the console script runs package.executable:main, which the graph starts as python -m package.executable
+        assert f'"{entry.executable} = {entry.package}.{entry.executable}:main"' in setup, entry
+        command = node_command(entry.package, entry.executable, env)
+        assert command[-2:] == ["-m", f"{entry.package}.{entry.executable}"]
+        assert command[:-2] == shlex.split(exe.read_text().splitlines()[0][2:])  # the script's own interpreter
 
 
 class _Recorded:
@@ -76,6 +81,9 @@ def test_the_launch_file_starts_the_table_s_nodes_with_the_arguments_run_graph_g
                                                                                for e in started]
     for node, entry in zip(nodes, started):
         command = graph._command(entry.name)
+        assert command[command.index("--ros-args") - 2:command.index("--ros-args")] == [
+            "-m", f"{entry.package}.{entry.executable}"]
+        command = command[command.index("--ros-args") - 1:]  # from here on as if it were the executable's
         assert command[1] == "--ros-args"
         args = node.kwargs["ros_arguments"]
         assert command[2:4] == args[:2] == ["--params-file", str(CONFIG)]  # the scenario file first, in both

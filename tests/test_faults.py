@@ -60,9 +60,10 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     beta_steps = rec.steps["beta"]
     gap = sorted(set(range(200)) - set(beta_steps))
     assert gap and gap[0] >= 25 and max(beta_steps) == 199  # a gap, then the restarted supervisor to the end
-    # SIGKILL may land between a step's diagnostics and its β: that one step has diagnostics only
-    extra = sorted(set(rec.steps["diagnostics"]) - set(beta_steps))
-    assert set(beta_steps) <= set(rec.steps["diagnostics"]) and extra in ([], [gap[0]])
+    # the supervisor publishes β first, then the diagnostics: SIGKILL may land between them, and that one step
+    # (the last before the gap) has β only; no step has diagnostics without its β
+    beta_only = sorted(set(beta_steps) - set(rec.steps["diagnostics"]))
+    assert set(rec.steps["diagnostics"]) <= set(beta_steps) and beta_only in ([], [gap[0] - 1])
     assert result.node_reports["controller"]["held_commands"] >= len(gap)
     # Fast DDS's removal of the dead participant (lease 3 s) stalls the loop 340-390 ms: up to 3 misses (docs/graph.md)
     assert result.plant_report["deadline_misses"] <= 4

@@ -128,6 +128,19 @@ def test_a_supervisor_that_died_before_its_first_command_does_not_shift_the_next
     assert placed == [(12, "b12")]
 
 
+@pytest.mark.xfail(strict=True, reason="known limit, the mirror of the one above: the supervisor publishes β before "
+                                       "its diagnostics, so one killed between its first β and its first "
+                                       "diagnostics (a window of microseconds) pairs the next process's "
+                                       "diagnostics with its own β, and the next process's commands wait")
+def test_a_supervisor_that_died_before_its_first_diagnostics_does_not_hold_up_the_next():
+    placement, placed = CommandSteps(), []
+    placed += placement.on_command(info(1), "a0")  # process A: β(0), then killed
+    placed += placement.on_command(info(1), "b12")  # process B from step 12: β first, then its diagnostics
+    placed += placement.on_diagnostics(info(1), 12)
+    placed += placement.on_command(info(2), "b13")
+    assert placed == [(12, "b12"), (13, "b13")]
+
+
 @pytest.mark.xfail(strict=True, reason="known bug: after one lost sample of the graph's own writer (keep-last "
                                        "overflow), every later sample is counted as foreign")
 def test_a_lost_sample_does_not_make_the_rest_of_the_topic_foreign():

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -53,7 +54,8 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=20.0)
     signal_when(graph, "supervisor", 30, signal.SIGKILL)  # the restarted one has ~15 s to start, match and resume
     result = graph.run()
-    assert result.failures == [] and len(result.restarts) == 1 and "supervisor" in result.restarts[0]
+    # a second restart only if the first did not resume (Graph._check_resumed; see the test after this one)
+    assert result.failures == [] and len(result.restarts) in (1, 2) and "supervisor" in result.restarts[0]
     rec = result.recording
     assert len(rec.values["y"]) == len(rec.values["u"]) == 200  # every step was served
     assert np.all(np.isfinite(rec.values["u"]))
@@ -66,7 +68,7 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     assert set(rec.steps["diagnostics"]) <= set(beta_steps) and beta_only in ([], [gap[0] - 1])
     assert result.node_reports["controller"]["held_commands"] >= len(gap)
     # Fast DDS's removal of the dead participant (lease 3 s) stalls the loop 340-390 ms: up to 3 misses (docs/graph.md)
-    assert result.plant_report["deadline_misses"] <= 4
+    assert result.plant_report["deadline_misses"] <= 4 * len(result.restarts)
     # restarted from its initial estimates on the live signals of steps s..t-1: the in-process supervisor fed the
     # recorded y(k), u(k-1) from the same history gives the same θσ, only if every y(k) was paired with its own
     # u(k-1) and every command placed at its step
@@ -83,6 +85,32 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     np.testing.assert_allclose([recorded[k] for k in range(t, 200)], expected, rtol=0, atol=1e-12)
     run = read_bag(tmp_path / "bag", complete=False)  # the bag holds both sides of the gap
     assert len(run.y) == 200 and np.isnan(run.theta_sigma[gap[0]]) and np.isfinite(run.theta_sigma[-1])
+
+
+def test_a_restarted_supervisor_that_does_not_resume_is_restarted_again(workspace, default_config_path, tmp_path,
+                                                                         capsys):
+    """The successor of a killed supervisor is frozen (SIGSTOP) as soon as it exists: it never sends anything, so
+    the orchestrator kills it after RESUME_WAIT_S and starts a third process, which resumes the loop."""
+    config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=25.0)
+    signal_when(graph, "supervisor", 30, signal.SIGKILL)
+
+    def freeze_the_successor():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and "supervisor" not in graph.procs:
+            time.sleep(0.005)
+        first = graph.procs.get("supervisor")
+        while time.monotonic() < deadline and graph.procs.get("supervisor") is first:
+            time.sleep(0.005)
+        if graph.procs.get("supervisor") is not first:
+            graph.procs["supervisor"].send_signal(signal.SIGSTOP)
+    threading.Thread(target=freeze_the_successor, daemon=True).start()
+    result = graph.run()
+    assert result.failures == [] and len(result.restarts) == 2, result.restarts
+    assert "the restarted supervisor sent nothing for" in capsys.readouterr().err
+    rec = result.recording
+    assert len(rec.values["y"]) == len(rec.values["u"]) == 250  # every step was served
+    beta_steps = rec.steps["beta"]
+    assert max(beta_steps) == 249 and len(set(range(250)) - set(beta_steps)) > 100  # the third process resumed
 
 
 def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_config_path, tmp_path):

@@ -39,6 +39,7 @@ STOP_GRACE_S = 5.0  # for each rung of SIGINT → SIGTERM → SIGKILL
 EXIT_WAIT_S = 3.0  # for the supervisor and controller to end by themselves after the last step
 BATCH_S = 0.005  # lock-step: the recorder's pause when nothing is waiting (see Graph._spin)
 MAX_RESTARTS = 3  # restarts of a dead supervisor in one real-time run
+RESUME_WAIT_S = 10.0  # a restarted supervisor with no diagnostics this long (plus its history's steps) is restarted
 PLANTS = ("own", "external")  # the project's plant node, or any node that follows the plant contract
 SILENCE_STEPS = 10  # an external real-time plant silent for this many Ts (at least SILENCE_S) has stopped
 SILENCE_S = 3.0  # not less: on a loaded machine a plant or this process may be descheduled for a second
@@ -222,6 +223,7 @@ class Graph:
         self.failures: list[str] = []
         self.restarts: list[str] = []
         self.dead: set[str] = set()
+        self.resuming: tuple[float, int] | None = None  # a restarted supervisor: (when, diagnostics then)
         self.bag = None
         self.recorder = None
         self.procs: dict[str, subprocess.Popen] = {}
@@ -490,15 +492,36 @@ class Graph:
                     self.restarts.append(message)
                     self._clean_shared_memory()  # the dead supervisor's files, before its successor starts
                     self._start(name, "-p", "resume:=true")
+                    self.resuming = (time.perf_counter(), recording.count("diagnostics"))
                     self.dead.discard(name)
                     continue
                 print(f"orchestrator: {message}; the loop goes on without it", file=sys.stderr, flush=True)
                 self.failures.append(message)
+            self._check_resumed()
             if time.perf_counter() > deadline:
                 raise GraphError("the run did not finish in time")
         if plant is not None and plant.returncode != 0:
             when = "during the run" if recording.count("y") else "during start-up"
             raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
+
+    def _check_resumed(self) -> None:
+        """Kill a restarted supervisor that has sent no diagnostics RESUME_WAIT_S (plus the n + 1 steps of its
+        filters' history) after its start, so that the death check restarts it once more. Fast DDS was seen,
+        rarely, to leave a restarted supervisor's y subscription without samples for the rest of the run."""
+        if self.resuming is None:
+            return
+        started, before = self.resuming
+        if self.recorder.recording.count("diagnostics") > before:
+            self.resuming = None
+            return
+        wait = RESUME_WAIT_S + (self.config.family.order + 1) * self.config.sample_time
+        proc = self.procs["supervisor"]
+        if time.perf_counter() - started > wait and proc.poll() is None:
+            self.resuming = None
+            print(f"orchestrator: the restarted supervisor sent nothing for {wait:.1f} s; killing it to start it "
+                  f"again", file=sys.stderr, flush=True)
+            proc.kill()
+            proc.wait()
 
     def _topic(self, name: str) -> str:
         return f"{self.namespace.rstrip('/')}/{name}"

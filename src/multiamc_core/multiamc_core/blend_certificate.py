@@ -36,7 +36,7 @@ import numpy as np
 
 from .certificate import edge_crossings
 from .design import closed_loop
-from .family import box_vertices
+from .family import box_cuts, box_vertices
 from .polynomials import max_root_modulus, multiply
 
 
@@ -76,12 +76,8 @@ def arrangement_cells(lower, upper, omega_low, omega_high) -> list[BlendCell]:
     """The cells of Ω cut at every box bound that lie in two or more closed boxes and in no larger cell with the
     same boxes (see the module docstring). ``lower``, ``upper``: the boxes (N, p)."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    p = lower.shape[1]
-    pieces = []  # per coordinate: (low, high) pieces, intervals and single cuts
-    for c in range(p):
-        cuts = np.unique(np.clip(np.concatenate([lower[:, c], upper[:, c], [omega_low[c], omega_high[c]]]),
-                                 omega_low[c], omega_high[c]))
-        pieces.append([(a, b) for a, b in zip(cuts[:-1], cuts[1:])] + [(a, a) for a in cuts])
+    pieces = [[(a, b) for a, b in zip(cuts[:-1], cuts[1:])] + [(a, a) for a in cuts]  # intervals and single cuts
+              for cuts in box_cuts(lower, upper, omega_low, omega_high)]
 
     def boxes_of(low, high):
         return tuple(int(i) for i in np.flatnonzero(np.all((lower <= low) & (high <= upper), axis=1)))

@@ -194,6 +194,33 @@ def design_bank(family: AffinePlantFamily, nominal, pole: float) -> ControllerBa
     return ControllerBank(numerators=s, denominators=r)
 
 
+def blended_closed_loop(family: AffinePlantFamily, bank: ControllerBank, theta, beta, active,
+                        delay: int = 0) -> np.ndarray:
+    """``z^τ D0 ΠR_j + N0 Σ_i β_i S_i Π_{j≠i} R_j`` over the ``active`` candidates: the loop of C = Σ β_i S_i/R_i.
+
+    Parameters
+    ----------
+    theta : array_like (G, p)
+    beta : array_like (G, N)
+    active : sequence of int
+        Candidates in the loop (those with β_i > 0 at every θ of the batch).
+    """
+    r_all = np.array([1.0])
+    for j in active:
+        r_all = multiply(r_all, bank.denominators[j])
+    blend = np.zeros((len(theta), 1))
+    for i in active:
+        term = np.asarray(beta)[:, i:i + 1] * bank.numerators[i]
+        for j in active:
+            if j != i:
+                term = multiply(term, bank.denominators[j])
+        blend = add(blend, term)
+    den = family.denominator(theta)
+    if delay:
+        den = np.concatenate([den, np.zeros(den.shape[:-1] + (delay,))], axis=-1)
+    return add(multiply(den, r_all), multiply(family.numerator(theta), blend))
+
+
 def closed_loop(family: AffinePlantFamily, theta, r, s, delay: int = 0) -> np.ndarray:
     """Characteristic polynomial ``z^τ·D0(θ)·R + N0(θ)·S`` (batched over θ (..., p) and controllers)."""
     den = family.denominator(theta)

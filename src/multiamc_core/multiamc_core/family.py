@@ -45,17 +45,23 @@ def box_vertices(lower, upper) -> np.ndarray:
     return np.where(bits == 1, upper, lower)
 
 
+def box_cuts(lower, upper, omega_low, omega_high) -> list[np.ndarray]:
+    """Per coordinate, the sorted bounds of Ω and of the boxes [lower_i, upper_i] (N, p) that lie in Ω: the cuts
+    that split Ω into the cells of the boxes' arrangement."""
+    out = []
+    for c in range(len(omega_low)):
+        cuts = np.concatenate([[omega_low[c], omega_high[c]], lower[:, c], upper[:, c]])
+        out.append(np.unique(cuts[(cuts >= omega_low[c]) & (cuts <= omega_high[c])]))
+    return out
+
+
 def uncovered_point(lower, upper, omega_low, omega_high) -> np.ndarray | None:
     """A point of the box Ω in none of the closed boxes [lower_i, upper_i] (N, p), or None when they cover Ω.
 
     Exact: the box edges split Ω into cells, each either inside a closed box or
     with its interior outside it; the cell centres decide.
     """
-    axes = []
-    for c in range(len(omega_low)):
-        cuts = np.concatenate([[omega_low[c], omega_high[c]], lower[:, c], upper[:, c]])
-        cuts = np.unique(cuts[(cuts >= omega_low[c]) & (cuts <= omega_high[c])])
-        axes.append((cuts[:-1] + cuts[1:]) / 2)
+    axes = [(cuts[:-1] + cuts[1:]) / 2 for cuts in box_cuts(lower, upper, omega_low, omega_high)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(omega_low))
     held = np.any(np.all((centres[:, None] >= lower) & (centres[:, None] <= upper), axis=-1), axis=-1)
     return None if np.all(held) else centres[np.argmin(held)]

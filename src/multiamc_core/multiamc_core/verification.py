@@ -29,10 +29,10 @@ import numpy as np
 
 from .blend_certificate import BlendCertificate, certify_blends
 from .certificate import Certificate, certify, prove
-from .design import closed_loop
+from .design import blended_closed_loop, closed_loop
 from .family import box_grid, format_point, uncovered_point
 from .mixer import Mixer
-from .polynomials import add, max_root_modulus, multiply
+from .polynomials import max_root_modulus
 
 if TYPE_CHECKING:
     from .config import Config
@@ -60,33 +60,6 @@ def grid_roots(family, r, s, lower, upper, points, delay: int = 0) -> tuple[np.n
     return grid, max_root_modulus(closed_loop(family, grid, r, s, delay))
 
 
-def blended_closed_loop(config: Config, theta, beta, active, delay: int = 0) -> np.ndarray:
-    """``z^τ D0 ΠR_j + N0 Σ_i β_i S_i Π_{j≠i} R_j`` over the ``active`` candidates.
-
-    Parameters
-    ----------
-    theta : array_like (G, p)
-    beta : array_like (G, N)
-    active : sequence of int
-        Candidates in the loop (those with β_i > 0 at every θ of the batch).
-    """
-    bank, family = config.bank, config.family
-    r_all = np.array([1.0])
-    for j in active:
-        r_all = multiply(r_all, bank.denominators[j])
-    blend = np.zeros((len(theta), 1))
-    for i in active:
-        term = np.asarray(beta)[:, i:i + 1] * bank.numerators[i]
-        for j in active:
-            if j != i:
-                term = multiply(term, bank.denominators[j])
-        blend = add(blend, term)
-    den = family.denominator(theta)
-    if delay:
-        den = np.concatenate([den, np.zeros(den.shape[:-1] + (delay,))], axis=-1)
-    return add(multiply(den, r_all), multiply(family.numerator(theta), blend))
-
-
 def blended_max_root(config: Config, theta, delay: int = 0) -> np.ndarray:
     """Largest closed-loop root modulus with the multicontroller C(z; β(θ)), for each θ (G, p) -> (G,)."""
     theta = config.points(theta)
@@ -95,7 +68,8 @@ def blended_max_root(config: Config, theta, delay: int = 0) -> np.ndarray:
     worst = np.empty(len(theta))
     for pattern in np.unique(active, axis=0):
         rows = np.all(active == pattern, axis=1)
-        poly = blended_closed_loop(config, theta[rows], beta[rows], np.flatnonzero(pattern), delay)
+        poly = blended_closed_loop(config.family, config.bank, theta[rows], beta[rows], np.flatnonzero(pattern),
+                                   delay)
         worst[rows] = max_root_modulus(poly)
     return worst
 

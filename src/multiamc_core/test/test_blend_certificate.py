@@ -9,11 +9,10 @@ from hypothesis import strategies as st
 from multiamc_core.blend_certificate import arrangement_cells, certify_blends
 from multiamc_core.certificate import prove
 from multiamc_core.config import load_config
-from multiamc_core.design import ControllerBank
+from multiamc_core.design import ControllerBank, blended_closed_loop
 from multiamc_core.family import AffinePlantFamily
 from multiamc_core.mixer import Mixer
 from multiamc_core.polynomials import max_root_modulus
-from multiamc_core.verification import blended_closed_loop
 
 CONFIGS = Path(__file__).resolve().parents[3] / "config"
 
@@ -95,4 +94,4 @@ def test_no_blend_of_a_proven_cell_leaves_the_disc(name, pick, unit, weights):
     beta = np.zeros(bank.size)
     beta[list(cell.active)] = weights[:len(cell.active)]
     beta /= beta.sum()
-    assert max_root_modulus(blended_closed_loop(config, theta[None], beta[None], cell.active))[0] < 1
+    assert max_root_modulus(blended_closed_loop(family, bank, theta[None], beta[None], cell.active))[0] < 1

@@ -367,7 +367,8 @@ def main(argv=None) -> int:
     def on_signal(signum, _frame):
         raise KeyboardInterrupt(signum)
 
-    signal.signal(signal.SIGTERM, on_signal)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # SIGINT too: one inherited ignored (`cmd &`) must still stop it
+        signal.signal(signum, on_signal)
     results: dict[str, list[RingResult]] = {k: [] for k in kinds}
     try:
         for _ in range(repeats):

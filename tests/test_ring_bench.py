@@ -46,10 +46,12 @@ def _children(pid: int) -> set[int]:
     return {int(p) for p in out.stdout.split()}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_to_the_command_stops_every_process(sig):
+@pytest.mark.parametrize("sig, inherited", [(signal.SIGINT, signal.SIG_DFL), (signal.SIGTERM, signal.SIG_DFL),
+                                             (signal.SIGINT, signal.SIG_IGN)])  # as started with `&` by a script
+def test_signal_to_the_command_stops_every_process(sig, inherited):
     proc = subprocess.Popen([sys.executable, SCRIPT, "--rounds", "1000000", "--domain-id", str(next_domain_id())],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, inherited))
     end = time.monotonic() + 20
     while len(_children(proc.pid)) < 3 and time.monotonic() < end:
         time.sleep(0.05)

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 from background import wait_for_figures
 from domains import INSTALL, ROOT, next_domain_id, signal_when
@@ -193,20 +194,24 @@ def test_foreign_samples_on_y_and_u_in_realtime_are_counted_and_none_is_misplace
 
 
 @pytest.mark.parametrize("topic", ["y", "u"])
-def test_a_foreign_publisher_before_the_start_stops_the_plant_naming_it(workspace, tmp_path, topic):
+def test_a_foreign_publisher_before_the_start_is_refused_naming_it_and_the_plant_never_starts(workspace, tmp_path,
+                                                                                              topic):
+    """The orchestrator's recorder looks (its participant is older than the nodes'), and holds the plant back
+    until it has; the plant's own wait is then 0 (its params file)."""
     from multiamc_bringup.graph import GraphError
     config, graph, domain = _graph(tmp_path, duration=5.0)
     stranger = _start(tmp_path, STRANGER, domain, "/rg", "before", topic)
     try:
         assert stranger.stdout.readline().strip() == "ready"
-        with pytest.raises(GraphError, match=rf"node plant exited with code 1 during start-up: .*/rg/{topic}: "
-                                             r"/intruder: not part of this graph"):
+        with pytest.raises(GraphError, match=rf"^before step 0: /rg/{topic}: /intruder: not part of this graph"):
             graph.run()
     finally:
         stranger.send_signal(signal.SIGINT)
         stranger.communicate(timeout=30)
     assert all(p.poll() is not None for p in graph.procs.values())
     assert graph.recorder.recording.count("y") == 0
+    assert yaml.safe_load((tmp_path / "params" / "plant.yaml").read_text())["/**/plant"]["ros__parameters"][
+        "discovery_wait"] == 0.0
     _logs_are_clean(tmp_path)
 
 

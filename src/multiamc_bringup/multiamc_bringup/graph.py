@@ -27,6 +27,7 @@ from multiamc_core.config import NODE_FIELDS
 from multiamc_core.family import point_value
 from multiamc_graph.environment import EnvironmentProblem, environment_domain_id
 from multiamc_graph.node import PARENT_ENV, middleware_defaults
+from multiamc_graph.strangers import StrangerCheck, StrangerFound
 from multiamc_graph.topics import DEPTH, NODES, TOPICS, graph_topics
 
 from multiamc_bag.signals import Interrupts
@@ -226,6 +227,7 @@ class Graph:
         self.resuming: tuple[float, int] | None = None  # a restarted supervisor: (when, diagnostics then)
         self.bag = None
         self.recorder = None
+        self.stranger_check: StrangerCheck | None = None  # the orchestrator's, until it has passed
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
 
@@ -235,6 +237,12 @@ class Graph:
         files = [self.config.source, self._parameters_file(name)]
         return [*node_command(package, executable, self.env), "--ros-args",
                 *ros_arguments(files, self.namespace, remaps={"/clock": self.clock_topic})]
+
+    @property
+    def checks_strangers(self) -> bool:
+        """Whether the orchestrator looks for strangers before step 0 and holds its plant back until then (its
+        own plant, started here); otherwise the plant looks itself, after its own discovery wait."""
+        return self.plant == "own" and "plant" in self.nodes
 
     @property
     def clock_topic(self) -> str:
@@ -253,6 +261,8 @@ class Graph:
         tree: dict = {}
         fields = {f: v for f, v in self.overrides.items() if owner_of(f) in (None, name)}
         fields.update({"mode": self.mode, "with_recorder": True, "report_path": str(self.report_path(name))})
+        if name == "plant" and self.checks_strangers:
+            fields["discovery_wait"] = 0.0  # the recorder's participant, older, has looked (Graph._check_strangers)
         fields.update({**self.node_parameters.get("*", {}), **self.node_parameters.get(name, {})})
         for field_name, value in fields.items():
             *parents, leaf = field_name.split(".")
@@ -342,7 +352,12 @@ class Graph:
             self.recorder = Recorder(self.namespace, self.config.scheme, self.mode, self.config.sample_time,
                                      self.bag, context, self.interrupts.protected, steps=steps,
                                      live=None if self.live is None else self.live.log, clock_topic=self.clock_topic,
-                                     theta_star=self.config.theta if self.plant == "own" else None)
+                                     theta_star=self.config.theta if self.plant == "own" else None,
+                                     hold_history=self.checks_strangers)
+            if self.checks_strangers:
+                self.stranger_check = StrangerCheck(
+                    self.recorder, self.namespace, self.config.scheme, self.mode,
+                    lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic())
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(self.recorder)
             for name in self.nodes:
@@ -476,6 +491,7 @@ class Graph:
             return any(p.poll() is None for p in self.procs.values())
         while running():
             self._spin(executor, 0.05)
+            self._check_strangers()
             if self.plant == "external":
                 self._watch_external_plant(plant_deadline)
             for name, proc in list(self.procs.items()):
@@ -503,6 +519,19 @@ class Graph:
         if plant is not None and plant.returncode != 0:
             when = "during the run" if recording.count("y") else "during start-up"
             raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
+
+    def _check_strangers(self) -> None:
+        """Before step 0: once nobody outside the graph publishes on its topics, let the plant start (the
+        recorder subscribes to y_history, the plant's last subscriber); GraphError naming them otherwise."""
+        if self.stranger_check is None:
+            return
+        try:
+            passed = self.stranger_check.passed()
+        except StrangerFound as exc:
+            raise GraphError(f"before step 0: {exc}") from None
+        if passed:
+            self.stranger_check = None
+            self.recorder.release_history()
 
     def _check_resumed(self) -> None:
         """Kill a restarted supervisor that has sent no diagnostics RESUME_WAIT_S (plus the n + 1 steps of its

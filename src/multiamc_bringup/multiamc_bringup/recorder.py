@@ -33,6 +33,7 @@ from multiamc_graph.steps import ClockSteps, CommandSteps, SequenceSteps
 from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
 
 COMMANDS = ("beta", "theta_sigma")
+HISTORY = "y_history"
 
 
 #: Samples per topic that a Recording keeps in memory (the bag holds them all).
@@ -112,10 +113,14 @@ class Recorder(Node):
     theta_star : array-like, optional
         The scenario's true θ* (p values): written as ``theta_star`` beside each θσ (to the bag and the live
         view); None (a plant that is not ours): not written.
+    hold_history : bool
+        Subscribe to y_history only at :meth:`release_history`. The plant starts once every subscriber of its
+        topics has matched, so the orchestrator holds it back this way until its own stranger check has passed.
     """
 
     def __init__(self, namespace: str, scheme: str, mode: str, sample_time: float, bag, context, protected,
-                 steps: int | None = None, live=None, clock_topic: str = "/clock", theta_star=None):
+                 steps: int | None = None, live=None, clock_topic: str = "/clock", theta_star=None,
+                 hold_history: bool = False):
         super().__init__("recorder", namespace=namespace, context=context, start_parameter_services=False)
         topics = graph_topics(scheme, mode)
         self.recording = Recording(topics)
@@ -130,10 +135,21 @@ class Recorder(Node):
         self.commands = {t.name: CommandSteps() for t in topics if t.name in COMMANDS}
         self.strangers: dict[str, list[str]] = {}
         self.names = {t.name: clock_topic if t.name == "/clock" else t.name for t in topics}
+        self.held = [t for t in topics if hold_history and t.name == HISTORY]
         for topic in topics:
-            self.create_subscription(message_class(topic.type), self.names[topic.name],
-                                     partial(self._on_sample, topic.name), recorder_qos(), raw=True,
-                                     event_callbacks=quiet_events("subscription"))
+            if topic not in self.held:
+                self._subscribe(topic)
+
+    def _subscribe(self, topic) -> None:
+        self.create_subscription(message_class(topic.type), self.names[topic.name],
+                                 partial(self._on_sample, topic.name), recorder_qos(), raw=True,
+                                 event_callbacks=quiet_events("subscription"))
+
+    def release_history(self) -> None:
+        """Subscribe to y_history now (``hold_history``): the plant can match and start."""
+        for topic in self.held:
+            self._subscribe(topic)
+        self.held = []
 
     def _store(self, topic: str, k: int, data: bytes) -> None:
         if self.steps is not None and k >= self.steps:

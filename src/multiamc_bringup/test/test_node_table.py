@@ -92,15 +92,17 @@ def test_the_launch_file_starts_the_table_s_nodes_with_the_arguments_run_graph_g
             return [words[i + 1] for i in range(len(words) - 1) if words[i] == flag]
         assert items(command[2:], "-r") == items(args, "-r") == ["__ns:=/lab", "/clock:=/lab/clock"]
         # what the launch file gives as -p, the orchestrator writes into the node's own params file (no -p:
-        # rcl would re-read what a user typed), with what only it adds: its recorder and the reports
+        # rcl would re-read what a user typed), with what only it adds: its recorder, the reports, and the plant's
+        # discovery wait of 0 (the orchestrator's recorder looks for strangers, and holds the plant back meanwhile)
         (own,) = items(command[2:], "--params-file")[1:]
         written = yaml.safe_load(open(own))[f"/**/{entry.name}"]["ros__parameters"]
         for item in items(args, "-p"):
             name, value = item.split(":=")
             assert str(written[name]) == value
         assert items(command[2:], "-p") == []
-        assert set(written) - {name.split(":=")[0] for name in items(args, "-p")} <= {
-            "with_recorder", "report_path", "match_timeout"}, written
+        only_here = {"with_recorder", "report_path", "match_timeout"} | ({"discovery_wait"} if entry.name == "plant"
+                                                                          else set())
+        assert set(written) - {name.split(":=")[0] for name in items(args, "-p")} <= only_here, written
 
 
 def test_the_launch_file_needs_a_params_file(monkeypatch):

@@ -20,14 +20,8 @@ from multiamc_core.simulation import make_plant
 from multiamc_graph.node import GraphNode, RunFailure, main as graph_main
 from multiamc_graph.latency import LatencyStats
 from multiamc_graph.steps import SequenceSteps
-from multiamc_graph.topics import graph_topics
+from multiamc_graph.strangers import StrangerCheck, StrangerFound
 
-UNKNOWN = "_NODE_NAME_UNKNOWN_"  # the graph API's name for a publisher whose node is not discovered yet
-STRANGER_GRACE_S = 2.0  # how long such a publisher may stay unknown before it counts as a stranger
-#: The stranger check runs no earlier than this after the node was created: a participant that is already
-#: running is discovered only when it next announces itself (every 0.5 s with the project's Fast DDS profile),
-#: and until then its publishers are not listed at all.
-DISCOVERY_S = 1.2
 LATE_WINDOW = 1_000  # steps: a u(k) later than this is neither applied nor measured (memory stays bounded)
 
 
@@ -38,7 +32,7 @@ class PlantNode(GraphNode):
 
     def __init__(self, argv=()):
         super().__init__(argv)
-        self.created = time.monotonic()
+        self.created = time.monotonic()  # with the node, its DDS participant: the stranger check waits from here
         cfg = self.config
         self.plant = make_plant(cfg, [cfg.theta], [cfg.case], [cfg.seed])
         self.ts_ns = round(cfg.sample_time * 1e9)
@@ -61,44 +55,20 @@ class PlantNode(GraphNode):
     # -- start-up -------------------------------------------------------------------------------------
     def _settle(self) -> None:
         """Matching is seen by the writer first: give every reader time to match the writers too, and
-        check that no stranger publishes on the graph's topics; then start."""
-        settled = max(time.monotonic() + self.runtime["settle_time"], self.created + DISCOVERY_S)
-        deadline = settled + STRANGER_GRACE_S
+        check that no stranger publishes on the graph's topics (:mod:`multiamc_graph.strangers`); then start."""
+        settled = time.monotonic() + self.runtime["settle_time"]
+        check = StrangerCheck(self, self.get_namespace(), self.config.scheme, self.runtime["mode"],
+                              self.resolve_topic_name, self.created, self.runtime["discovery_wait"])
 
         def start() -> bool:
-            if time.monotonic() >= settled and self._check_strangers(deadline):
-                self._start()
-                return True
-            return False
-        self.poll_until(0.01, start)
-
-    def _strangers(self) -> list[str]:
-        """'topic: node' for each publisher on one of the graph's topics that is not the graph's own."""
-        ns = self.get_namespace().rstrip("/")
-        found = []
-        for topic in graph_topics(self.config.scheme, self.runtime["mode"]):
-            expected = f"{ns}/{topic.publisher}"
-            publishers = self.publishers_of(topic.name)
-            found += [f"{self.resolve_topic_name(topic.name)}: {p}" for p in publishers if p != expected]
-            if publishers.count(expected) > 1:  # same names: a second graph in this namespace and domain
-                found.append(f"{self.resolve_topic_name(topic.name)}: {publishers.count(expected)} nodes named "
-                             f"{expected} (another graph with this namespace on this ROS_DOMAIN_ID)")
-        return found
-
-    def _check_strangers(self, deadline: float) -> bool:
-        """True when nobody outside the graph publishes on its topics; RunFailure if somebody does.
-
-        A publisher whose node is not known yet (discovery still in progress) is
-        given until ``deadline`` to turn out to be one of the graph's.
-        """
-        strangers = self._strangers()
-        if not strangers:
+            try:
+                if time.monotonic() < settled or not check.passed():
+                    return False
+            except StrangerFound as exc:
+                raise RunFailure(str(exc)) from None
+            self._start()
             return True
-        known = [s for s in strangers if UNKNOWN not in s]  # the graph's own nodes may not be named yet
-        if not known and time.monotonic() < deadline:
-            return False
-        raise RunFailure(f"{'; '.join(known or strangers)}: not part of this graph, yet publishing on its topics; "
-                         f"stop it, or run the graph in another namespace or ROS_DOMAIN_ID")
+        self.poll_until(0.01, start)
 
     def _start(self) -> None:
         self.pubs["y_history"].publish(Float64MultiArray(data=self.plant.past_outputs[0].tolist()))

@@ -230,8 +230,10 @@ def test_a_bad_scenario_parameter_exits_2_naming_the_field():
     assert "Traceback" not in out.stdout + out.stderr
 
 
-def test_a_bad_process_parameter_exits_2_naming_it():
-    out = _node_process("step_timeout:=-1.0")
+@pytest.mark.parametrize("given, said", [("step_timeout:=-1.0", "parameter step_timeout: must be > 0"),
+                                         ("discovery_wait:=-0.5", "parameter discovery_wait: must be >= 0")])
+def test_a_bad_process_parameter_exits_2_naming_it(given, said):
+    out = _node_process(given)
     assert out.returncode == 2, out.stderr
-    assert "parameter step_timeout: must be > 0" in out.stdout + out.stderr
+    assert said in out.stdout + out.stderr
     assert "Traceback" not in out.stdout + out.stderr

@@ -21,6 +21,8 @@ from rclpy.parameter import Parameter
 
 from multiamc_core.config import Config, ConfigError, describe_field, parse_sections, split_parameters, yaml_value
 
+from .strangers import DISCOVERY_S
+
 #: Process parameters (not scenario fields): default and description.
 PROCESS_PARAMETERS = {
     "mode": ("lockstep", "lockstep: the plant steps once u(k) has arrived, the nodes run on sim time from "
@@ -30,8 +32,9 @@ PROCESS_PARAMETERS = {
     "match_timeout": (15.0, "seconds to wait for every publisher's expected subscribers"),
     "step_timeout": (10.0, "seconds the lock-step plant waits for u(k) before it gives up"),
     "settle_time": (0.3, "seconds the plant waits after matching, so that every reader has matched too"),
-    "discovery_wait": (1.2, "seconds after its start before the plant looks for strangers on the graph's topics, "
-                            "so that peers already running are discovered (0: an orchestrator has looked)"),
+    "discovery_wait": (DISCOVERY_S, "seconds after its start before the plant looks for strangers on the "
+                                    "graph's topics, so that peers already running are discovered (0: an "
+                                    "orchestrator has looked)"),
     "command_wait": (0.5, "real-time controller: fraction of Ts to wait for β(k) after y(k), then hold the last β"),
     "inject_fault_at": (-1, "test facility: the step at which the node publishes a bad value (-1: never)"),
     "resume": (False, "supervisor restarted mid-run: take its steps and filter history from the live signals"),

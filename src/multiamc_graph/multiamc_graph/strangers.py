@@ -5,7 +5,7 @@ the graph API of one participant, which lists a participant that was already
 running only once it has discovered it: with the project's Fast DDS profile,
 within 0.6 s of the new participant's start in 55 runs measured here; with
 Fast DDS's default profile (a ``ros2 topic pub`` in a shell that does not use
-the project's profile) after 0.3 s or, about one time in three, only at the
+the project's profile) within 1.1 s or, about one time in three, only at the
 stranger's next announcement, up to 3.3 s (results/profile.md, start-up). So
 the check waits DISCOVERY_S after its participant was created. The plant
 checks with its own participant; the orchestrator checks with its recorder's,

@@ -357,7 +357,8 @@ class Graph:
             if self.checks_strangers:
                 self.stranger_check = StrangerCheck(
                     self.recorder, self.namespace, self.config.scheme, self.mode,
-                    lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic())
+                    lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic(),
+                    own_first=True)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(self.recorder)
             for name in self.nodes:

@@ -29,20 +29,32 @@ class StrangerFound(RuntimeError):
     """Somebody outside the graph publishes on its topics; the message names the topics and the nodes."""
 
 
+def _publishers(node, namespace: str, scheme: str, mode: str, resolve):
+    """(topic's full name, its own publisher's node name, the node names publishing on it) per graph topic."""
+    ns = namespace.rstrip("/")
+    for topic in graph_topics(scheme, mode):
+        full = resolve(topic.name)
+        yield full, f"{ns}/{topic.publisher}", [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                                              for i in node.get_publishers_info_by_topic(full)]
+
+
 def strangers(node, namespace: str, scheme: str, mode: str, resolve) -> list[str]:
     """'topic: node' for each publisher on one of the graph's topics that is not the graph's own, as ``node``'s
     graph API lists them. ``resolve(name)`` gives a topic's full name (remappings included)."""
-    ns = namespace.rstrip("/")
     found = []
-    for topic in graph_topics(scheme, mode):
-        expected = f"{ns}/{topic.publisher}"
-        full = resolve(topic.name)
-        publishers = [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in node.get_publishers_info_by_topic(full)]
+    for full, expected, publishers in _publishers(node, namespace, scheme, mode, resolve):
         found += [f"{full}: {p}" for p in publishers if p != expected]
         if publishers.count(expected) > 1:  # same names: a second graph in this namespace and domain
             found.append(f"{full}: {publishers.count(expected)} nodes named {expected} (another graph with this "
                          f"namespace on this ROS_DOMAIN_ID)")
     return found
+
+
+def own_publishers_seen(node, namespace: str, scheme: str, mode: str, resolve) -> bool:
+    """Whether ``node`` lists the graph's own publisher on every graph topic (so that a second node of the
+    same name, another graph's, would show as two)."""
+    listed = _publishers(node, namespace, scheme, mode, resolve)
+    return all(expected in publishers for _, expected, publishers in listed)
 
 
 class StrangerCheck:
@@ -61,21 +73,29 @@ class StrangerCheck:
         ``time.monotonic()`` when ``node``'s participant was created.
     discovery_s : float
         Seconds after ``participant_at`` before the first look (DISCOVERY_S; 0: look at once).
+    own_first : bool
+        Decide only once the graph's own publishers are listed too: for a checker outside the nodes, which may
+        look before they exist (a second graph's nodes of the same names then show as two, not as one; and a
+        refusal stops nodes that are up).
     """
 
     def __init__(self, node, namespace: str, scheme: str, mode: str, resolve, participant_at: float,
-                 discovery_s: float = DISCOVERY_S):
+                 discovery_s: float = DISCOVERY_S, own_first: bool = False):
         self.node, self.namespace, self.scheme, self.mode, self.resolve = node, namespace, scheme, mode, resolve
         self.ready_at = participant_at + discovery_s
+        self.own_first = own_first
         self.deadline: float | None = None
 
     def passed(self) -> bool:
         now = time.monotonic()
         if now < self.ready_at:
             return False
+        graph = (self.node, self.namespace, self.scheme, self.mode, self.resolve)
+        if self.own_first and not own_publishers_seen(*graph):
+            return False  # nor refuse yet: a node stopped while it still imports its modules would not stop cleanly
         if self.deadline is None:
             self.deadline = now + GRACE_S
-        found = strangers(self.node, self.namespace, self.scheme, self.mode, self.resolve)
+        found = strangers(*graph)
         if not found:
             return True
         known = [s for s in found if UNKNOWN not in s]  # the graph's own nodes may not be named yet

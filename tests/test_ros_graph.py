@@ -302,6 +302,30 @@ def test_ctrl_c_to_the_whole_process_group_leaves_no_traceback(workspace, tmp_pa
     _logs_are_clean(run)
 
 
+@pytest.mark.parametrize("to_group", [False, True], ids=["orchestrator", "process-group"])
+def test_ctrl_c_while_the_nodes_import_their_modules_leaves_no_traceback(workspace, tmp_path, to_group):
+    """The signal comes as soon as the three node processes exist, long before their handlers are in: they
+    were started with SIGINT and SIGTERM blocked, and handle it once their main has begun."""
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "20",
+                             "--no-figures", "--out", str(run), "--namespace", "/early",
+                             "--domain-id", str(next_domain_id())],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                                             text=True).stdout.split()) < 3:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT) if to_group else proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    _no_traceback(out + err, "run_graph.py")
+    logs = {log.name: log.read_text() for log in (run / "logs").glob("*.log")}
+    assert {"plant.log", "supervisor.log", "controller.log"} <= set(logs)
+    for name in ("plant", "supervisor", "controller"):
+        assert "stopped by SIGINT" in logs[f"{name}.log"], logs[f"{name}.log"]
+    _logs_are_clean(run)
+
+
 # -- scenario overrides reach the node that reads them --------------------------------------------------------
 
 def test_an_override_of_a_nodes_own_field_reaches_that_node(workspace, tmp_path):

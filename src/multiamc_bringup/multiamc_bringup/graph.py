@@ -26,7 +26,7 @@ from pathlib import Path
 from multiamc_core.config import NODE_FIELDS
 from multiamc_core.family import point_value
 from multiamc_graph.environment import EnvironmentProblem, environment_domain_id
-from multiamc_graph.node import PARENT_ENV, middleware_defaults
+from multiamc_graph.node import PARENT_ENV, STOP_SIGNALS, middleware_defaults
 from multiamc_graph.strangers import StrangerCheck, StrangerFound
 from multiamc_graph.topics import DEPTH, NODES, TOPICS, graph_topics
 
@@ -280,12 +280,17 @@ class Graph:
         return self.out / f"{name}_report.json"
 
     def _start(self, name: str, *extra: str) -> None:
-        """Start one node process, its output in logs/<name>[.<n>].log."""
+        """Start one node process, its output in logs/<name>[.<n>].log, with SIGINT and SIGTERM blocked until
+        its handlers are in (:class:`multiamc_graph.node._StopRequest`)."""
         count = sum(1 for r in self.restarts if r.startswith(f"node {name} "))
         self.logs[name] = self.out / "logs" / (f"{name}.log" if not count else f"{name}.{count}.log")
-        with open(self.logs[name], "w") as log:
-            self.procs[name] = subprocess.Popen(self._command(name) + list(extra), stdout=log,
-                                                stderr=subprocess.STDOUT, env=self.env)
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)  # the node unblocks them in its main
+        try:
+            with open(self.logs[name], "w") as log:
+                self.procs[name] = subprocess.Popen(self._command(name) + list(extra), stdout=log,
+                                                    stderr=subprocess.STDOUT, env=self.env)
+        finally:  # a signal that came meanwhile is delivered here, to this process's own handlers
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
     def _clean_shared_memory(self) -> None:
         """Remove dead processes' Fast DDS shared-memory files; what was done goes to logs/shm_clean.log."""

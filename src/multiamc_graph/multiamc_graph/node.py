@@ -38,7 +38,8 @@ LINGER_S = 0.2  # after the last step, before the node goes
 TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written
 MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
-TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"  # rclpy's switch for ~/get_type_description
+TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}  # rclpy's switch for ~/get_type_description
 
 
 class RunFailure(RuntimeError):
@@ -203,12 +204,17 @@ class GraphNode(Node):
 
 
 class _StopRequest:
-    """SIGINT / SIGTERM: set a flag the spin loop reads between callbacks (the running one completes)."""
+    """SIGINT / SIGTERM: set a flag the spin loop reads between callbacks (the running one completes).
+
+    An orchestrator starts its nodes with both signals blocked (``Graph._start``), so that one sent while
+    the node still imports its modules waits, instead of a KeyboardInterrupt traceback in its log; they are
+    unblocked here, once the handlers are in, and one that came meanwhile is handled now."""
 
     def __init__(self):
         self.signal = None
-        for signum in (signal.SIGINT, signal.SIGTERM):  # also if inherited ignored: the orchestrator stops us with it
+        for signum in STOP_SIGNALS:  # also if inherited ignored: the orchestrator stops us with it
             signal.signal(signum, self._handle)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
     def _handle(self, signum, frame):
         self.signal = signum

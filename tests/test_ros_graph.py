@@ -347,6 +347,38 @@ def test_an_override_of_a_nodes_own_field_reaches_that_node(workspace, tmp_path)
 # both sides, as first written, a recorder lagging more than 1000 samples (seen: y_ref in a 1500-step lock-step
 # run, two runs at once on 2 cores) lost the oldest and then counted every later sample of the graph's own writer
 # as a stranger's.
+def test_a_signal_while_the_recorder_decodes_a_sample_is_raised_after_the_sample_is_stored(workspace, monkeypatch):
+    """rclpy's deserialization runs the message class's Python __init__ from C++: an interruption raised in
+    there came out as a TypeError (a traceback and exit 1 under Ctrl-C). The recorder takes each sample as a
+    protected section, so the interruption comes after the sample."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64MultiArray
+
+    import multiamc_bringup.recorder as recorder_module
+    from multiamc_bag.signals import Interrupted, Interrupts
+    interrupts = Interrupts("test")  # not installed: its handler is called where the signal would land
+    real = recorder_module.deserialize_message
+
+    def signal_arrives_inside(data, message_type):
+        interrupts._handle(signal.SIGINT, None)
+        return real(data, message_type)
+    monkeypatch.setattr(recorder_module, "deserialize_message", signal_arrives_inside)
+    context = Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    try:
+        recorder = recorder_module.Recorder("/sig", "multi-amc", "lockstep", 0.1, None, context, interrupts.protected)
+        info = {"publication_sequence_number": 1, "reception_sequence_number": 1, "source_timestamp": 0,
+                "received_timestamp": 0}
+        with pytest.raises(Interrupted):
+            recorder._on_sample("diagnostics", serialize_message(Float64MultiArray(data=[0.0, 1.0])), info)
+        assert recorder.recording.count("diagnostics") == 1
+        recorder.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def test_a_recorder_that_falls_thousands_of_samples_behind_loses_nothing(workspace):
     import rclpy
     from rclpy.context import Context

@@ -176,6 +176,13 @@ class Recorder(Node):
             self.live(topic, k, data)
 
     def _on_sample(self, topic: str, data: bytes, info) -> None:
+        """Place and store one sample, as a protected section: a signal that comes meanwhile is raised once the
+        sample is stored. Raised inside rclpy's deserialization (its C++ calls the message class's Python
+        ``__init__``), it would come out as a TypeError instead of the interruption (seen once under Ctrl-C)."""
+        with self.protected():
+            self._take(topic, data, info)
+
+    def _take(self, topic: str, data: bytes, info) -> None:
         self.recording.received += 1
         if topic == "y" and self.recording.first_y_at is None:
             self.recording.first_y_at = time.perf_counter()

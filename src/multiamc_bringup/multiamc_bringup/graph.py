@@ -27,7 +27,7 @@ from multiamc_core.config import NODE_FIELDS
 from multiamc_core.family import point_value
 from multiamc_graph.environment import EnvironmentProblem, environment_domain_id
 from multiamc_graph.node import PARENT_ENV, STOP_SIGNALS, middleware_defaults
-from multiamc_graph.strangers import StrangerCheck, StrangerFound
+from multiamc_graph.strangers import StrangerCheck, StrangerFound, node_names
 from multiamc_graph.topics import DEPTH, NODES, TOPICS, graph_topics
 
 from multiamc_bag.signals import Interrupts
@@ -608,7 +608,7 @@ class Graph:
                 return f"{name} publishes {y} as {info.topic_type}, expected std_msgs/msg/Float64"
             if info.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
                 return f"{name} publishes {y} best-effort; the loop needs reliable"
-        names = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in publishers)
+        names = ", ".join(node_names(publishers))
         if not [i for i in self.recorder.get_subscriptions_info_by_topic(u)
                 if i.node_name not in ("supervisor", "recorder")]:
             return f"{names} publishes {y}, but no plant subscribes {u}"

@@ -30,6 +30,7 @@ from std_msgs.msg import Float64MultiArray
 
 from multiamc_bag.writer import THETA_STAR_TOPIC, encode_array
 from multiamc_graph.steps import ClockSteps, CommandSteps, SequenceSteps
+from multiamc_graph.strangers import node_names
 from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
 
 COMMANDS = ("beta", "theta_sigma")
@@ -216,5 +217,4 @@ class Recorder(Node):
         self.recording.foreign[topic] += 1
         if topic not in self.strangers:
             name = self.resolve_topic_name(self.names[topic])
-            self.strangers[topic] = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                                     for i in self.get_publishers_info_by_topic(name)]
+            self.strangers[topic] = node_names(self.get_publishers_info_by_topic(name))

@@ -29,6 +29,7 @@ from multiamc_core.design import SingularDesignError
 from .guard import InputGuard
 from .environment import EnvironmentProblem, environment_domain_id
 from .parameters import UsageError, command_line_parameters, process_parameters, scenario_configuration, use_sim_time
+from .strangers import node_names
 from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_count
 
 #: Set by an orchestrator for the nodes it starts: the node exits when that process dies.
@@ -163,7 +164,7 @@ class GraphNode(Node):
     def publishers_of(self, topic: str) -> list[str]:
         """Fully qualified names of the nodes publishing on ``topic`` (the graph API)."""
         name = self.resolve_topic_name(topic)
-        return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in self.get_publishers_info_by_topic(name)]
+        return node_names(self.get_publishers_info_by_topic(name))
 
     def step_of(self, placement, info) -> int | None:
         """The step of a sample on a single-writer topic (a SequenceSteps), or None for a stranger's sample,

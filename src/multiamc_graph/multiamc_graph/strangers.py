@@ -29,13 +29,17 @@ class StrangerFound(RuntimeError):
     """Somebody outside the graph publishes on its topics; the message names the topics and the nodes."""
 
 
+def node_names(infos) -> list[str]:
+    """The fully qualified node name of each endpoint info of the graph API (``/ns/plant``)."""
+    return [f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos]
+
+
 def _publishers(node, namespace: str, scheme: str, mode: str, resolve):
     """(topic's full name, its own publisher's node name, the node names publishing on it) per graph topic."""
     ns = namespace.rstrip("/")
     for topic in graph_topics(scheme, mode):
         full = resolve(topic.name)
-        yield full, f"{ns}/{topic.publisher}", [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                                              for i in node.get_publishers_info_by_topic(full)]
+        yield full, f"{ns}/{topic.publisher}", node_names(node.get_publishers_info_by_topic(full))
 
 
 def strangers(node, namespace: str, scheme: str, mode: str, resolve) -> list[str]:

@@ -50,8 +50,9 @@ class ControllerNode(GraphNode):
         self.subscription("y", self._on_y)
         self.subscription(self.command_topic, self._on_command)
         self.subscription("diagnostics", self._on_diagnostics)
-        if not self.lockstep:  # hold β when it is late
-            self.wall_timer(self.command_timeout / 4, self._run_ready_steps)
+        self.deadline_step = None  # real time: the step the deadline timer is armed for
+        if not self.lockstep:  # hold β when it is late: one wake-up per waiting step, none while nothing waits
+            self.deadline = self.wall_timer(self.command_timeout, self._on_deadline, autostart=False)
         self.when_matched(self.expected_subscribers(self.pubs), self._on_matched)
 
     def _on_matched(self) -> None:
@@ -84,8 +85,17 @@ class ControllerNode(GraphNode):
         cfg = self.config
         return square_wave_at(k, cfg.sample_time, cfg.reference_low, cfg.reference_high, cfg.reference_period)
 
-    def _command_for_step(self, arrived: float):
+    def _command_for_step(self, arrived: float, late: bool):
         """The command of this step, the last good one if it is rejected or (real-time) late; None: wait."""
+        command = self._take_command(arrived, late)
+        if command is None:
+            self._arm_deadline()
+        elif self.deadline_step == self.step:  # served: its deadline is not needed
+            self.deadline.cancel()
+            self.deadline_step = None
+        return command
+
+    def _take_command(self, arrived: float, late: bool):
         if self.step in self.commands:
             command = self.commands.pop(self.step)
             if self.guard.accept(self.command_topic, self.step, command, self.command_length):
@@ -94,17 +104,30 @@ class ControllerNode(GraphNode):
                 raise RunFailure(f"the supervisor's first {self.command_topic} (step {self.step}) is unusable "
                                  f"and there is no earlier one to hold")
             return self.last_command
-        if not self.lockstep and self.last_command is not None and time.monotonic() - arrived > self.command_timeout:
+        if (not self.lockstep and self.last_command is not None
+                and (late or time.monotonic() - arrived > self.command_timeout)):
             self.held_commands += 1
             return self.last_command
         return None
 
-    def _run_ready_steps(self) -> None:
-        """Compute u(k) for every step whose y(k) and command(k) are there."""
+    def _arm_deadline(self) -> None:
+        """Real time, with a command to hold: wake once, ``command_timeout`` from now, to hold it if this step's
+        command is still missing then (armed as y(k) comes, so the hold is ``command_wait``·Ts after it)."""
+        if not self.lockstep and self.last_command is not None and self.deadline_step != self.step:
+            self.deadline_step = self.step
+            self.deadline.reset()
+
+    def _on_deadline(self) -> None:
+        self.deadline.cancel()
+        self._run_ready_steps(late=self.deadline_step)
+
+    def _run_ready_steps(self, late: int | None = None) -> None:
+        """Compute u(k) for every step whose y(k) and command(k) are there (or, real-time, whose command is
+        late: step ``late`` has passed its deadline)."""
         while self.ready and self.step in self.outputs and not self.done:
             k = self.step
             y, arrived = self.outputs[k]
-            command = self._command_for_step(arrived)
+            command = self._command_for_step(arrived, late == k)
             if command is None:
                 return
             del self.outputs[k]

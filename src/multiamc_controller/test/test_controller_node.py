@@ -139,3 +139,44 @@ def test_a_bad_controller_parameter_exits_2_naming_the_field():
     assert out.returncode == 2, out.stderr
     assert "scenario.theta: must be inside" in out.stdout + out.stderr
     assert "Traceback" not in out.stdout + out.stderr
+
+
+def test_realtime_controller_holds_a_late_command_once_at_its_deadline_and_sleeps_otherwise(ros):
+    overrides = {"scenario.duration": 1.0}
+    ros("scenario.duration:=1.0", "mode:=realtime")
+    config = load_config(CONFIG, overrides)
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    timeout = 0.5 * config.sample_time  # command_wait's default, 0.5
+    peers = Peers()
+    controller = ControllerNode()
+    nodes = [controller, *peers.nodes]
+    assert spin_until(nodes, lambda: peers.matched() and controller.ready)
+    calls = []  # every timer callback of the controller from now on
+
+    def counted(callback):
+        return lambda: (calls.append(time.monotonic()), callback())
+    for timer in controller.timers:
+        timer.callback = counted(timer.callback)
+    peers.send_commands(ref, range(2))
+    peers.send_diagnostics(range(2))
+    for y in ref.y[0][:2]:
+        peers.y.publish(Float64(data=float(y)))
+    assert spin_until(nodes, lambda: len(peers.u) == 2)
+    spin_until(nodes, lambda: False, timeout=3 * timeout)
+    assert calls == [] and controller.held_commands == 0  # no step waited: no wake-up
+    sent = time.monotonic()
+    peers.y.publish(Float64(data=float(ref.y[0][2])))  # y(2) without β(2)
+    assert spin_until(nodes, lambda: len(peers.u) == 3)
+    held_after = time.monotonic() - sent
+    spin_until(nodes, lambda: False, timeout=3 * timeout)
+    assert len(calls) == 1 and controller.held_commands == 1
+    assert timeout <= held_after < timeout + 0.04  # at its deadline, not at the next tick of a polling timer
+    peers.send_commands(ref, [2])  # β(2) comes late: dropped, step 3 waits for β(3)
+    peers.send_diagnostics([2])
+    peers.y.publish(Float64(data=float(ref.y[0][3])))
+    peers.send_commands(ref, [3])
+    peers.send_diagnostics([3])
+    assert spin_until(nodes, lambda: len(peers.u) == 4)
+    assert controller.held_commands == 1 and len(calls) == 1
+    # u(2) came from β(1), held; u(3) from β(3) on the controller's own state
+    assert peers.u[:2] == pytest.approx(ref.u[0][:2], abs=1e-9) and np.isfinite(peers.u[3])

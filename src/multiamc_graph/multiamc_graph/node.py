@@ -112,9 +112,10 @@ class GraphNode(Node):
         return self.create_subscription(message_class(TOPICS[topic].type), topic,
                                         lambda msg, info: guarded(msg, info), self.qos)
 
-    def wall_timer(self, period_s: float, callback):
-        """A timer on the steady wall clock (also in lock-step, where the node's own clock is sim time)."""
-        return self.create_timer(period_s, self._guarded(callback), clock=self.wall_clock)
+    def wall_timer(self, period_s: float, callback, autostart: bool = True):
+        """A timer on the steady wall clock (also in lock-step, where the node's own clock is sim time);
+        ``autostart=False``: created cancelled, ``reset()`` starts it."""
+        return self.create_timer(period_s, self._guarded(callback), clock=self.wall_clock, autostart=autostart)
 
     def poll_until(self, period_s: float, check) -> None:
         """Call ``check()`` every ``period_s`` on the wall clock until it returns True; then the timer is

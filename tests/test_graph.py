@@ -9,11 +9,12 @@ from multiamc_core.simulation import simulate
 
 
 
-def _run(workspace, config_path, tmp_path, mode="lockstep", **scenario):
+def _run(workspace, config_path, tmp_path, mode="lockstep", node_parameters=None, **scenario):
     from multiamc_bringup.graph import Graph
     overrides = {f"scenario.{k}": v for k, v in scenario.items()}
     config = load_config(config_path, overrides)
-    graph = Graph(config, overrides, mode, "/equiv", tmp_path, INSTALL, domain_id=next_domain_id())
+    graph = Graph(config, overrides, mode, "/equiv", tmp_path, INSTALL, domain_id=next_domain_id(),
+                  node_parameters=node_parameters)
     return config, graph.run()
 
 
@@ -42,6 +43,19 @@ def test_lockstep_graph_equals_the_in_process_simulation(workspace, default_conf
     np.testing.assert_array_equal(rec["/clock"], np.round(np.arange(steps) * 0.1 * 1e9).astype(int))
     assert result.exit_codes == {"supervisor": 0, "controller": 0, "plant": 0}
     assert result.plant_report["deadline_misses"] == 0
+
+
+def test_the_single_threaded_executor_gives_the_same_run(workspace, default_config_path, tmp_path):
+    """executor:=single (rclpy's SingleThreadedExecutor instead of the default EventsExecutor) on every node."""
+    single = {name: {"executor": "single"} for name in ("plant", "supervisor", "controller")}
+    config, result = _run(workspace, default_config_path, tmp_path, node_parameters=single, duration=30.0)
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    rec = result.recording.values
+    for topic, expected in (("y", ref.y[0]), ("u", ref.u[0]), ("beta", ref.beta[0])):
+        np.testing.assert_allclose(np.array(rec[topic]), expected, rtol=0, atol=1e-9, err_msg=topic)
+    assert result.exit_codes == {"supervisor": 0, "controller": 0, "plant": 0}
+    params = (tmp_path / "params" / "plant.yaml").read_text()
+    assert "executor: single" in params
 
 
 @pytest.mark.parametrize("scheme", ["multi-amc", "appc"])

@@ -441,14 +441,7 @@ class Graph:
 
     def _reports(self) -> dict[str, dict]:
         """The run report each node wrote at exit (empty for a node that wrote none)."""
-        reports = {}
-        for name in NODES:
-            path = self.report_path(name)
-            try:
-                reports[name] = json.loads(path.read_text()) if path.exists() else {}
-            except (OSError, ValueError):
-                reports[name] = {}
-        return reports
+        return {name: self._report(name) for name in NODES}
 
     def _spin(self, executor, seconds: float) -> None:
         """Deliver samples to the recorder for about ``seconds``; a failed bag write ends the run.
@@ -506,7 +499,7 @@ class Graph:
                 self.dead.add(name)
                 steps = recording.count("y")
                 when = f"during the run at step {steps}" if steps else "during start-up"
-                message = f"node {name} exited with code {proc.returncode} {when}: {self.log_tail(name)}"
+                message = f"node {name} exited with code {self.exit_code(name)} {when}: {self.log_tail(name)}"
                 if self.mode == "lockstep":
                     raise GraphError(message)
                 if name == "supervisor" and len(self.restarts) < MAX_RESTARTS:
@@ -522,9 +515,9 @@ class Graph:
             self._check_resumed()
             if time.perf_counter() > deadline:
                 raise GraphError("the run did not finish in time")
-        if plant is not None and plant.returncode != 0:
+        if plant is not None and self.exit_code("plant") != 0:
             when = "during the run" if recording.count("y") else "during start-up"
-            raise GraphError(f"node plant exited with code {plant.returncode} {when}: {self.log_tail('plant')}")
+            raise GraphError(f"node plant exited with code {self.exit_code('plant')} {when}: {self.log_tail('plant')}")
 
     def _check_strangers(self) -> None:
         """Before step 0: once nobody outside the graph publishes on its topics, let the plant start (the
@@ -614,14 +607,24 @@ class Graph:
             return f"{names} publishes {y}, but no plant subscribes {u}"
         return f"{names} publishes {y} but sent no sample (it waits for more subscribers, or for something else?)"
 
+    def _report(self, name: str) -> dict:
+        """The run report the node wrote at exit (empty if none, or unreadable)."""
+        try:
+            return json.loads(self.report_path(name).read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def exit_code(self, name: str) -> int | None:
+        """The node's exit code (None while it runs). A node whose middleware teardown outlived its 2 s after
+        the report is ended by SIGALRM (multiamc_graph.node); its code is then the one its report gives."""
+        code = self.procs[name].returncode
+        if code == -signal.SIGALRM:
+            return self._report(name).get("exit_code", code)
+        return code
+
     def _completed(self, name: str) -> bool:
         """A node that ended by itself after the last step (exit 0, its report says so)."""
-        path = self.report_path(name)
-        try:
-            report = json.loads(path.read_text())
-        except (OSError, ValueError):
-            return False
-        return self.procs[name].returncode == 0 and report.get("steps") == self.config.steps
+        return self.exit_code(name) == 0 and self._report(name).get("steps") == self.config.steps
 
     def _drain(self, executor, steps: int) -> None:
         """Receive what is still in flight until every loop topic has all its steps."""
@@ -654,4 +657,4 @@ class Graph:
                     p.wait(max(0.0, end - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-        return {name: p.returncode for name, p in self.procs.items()}
+        return {name: self.exit_code(name) for name in self.procs}

@@ -9,11 +9,11 @@ did not match in time.
 from __future__ import annotations
 
 import ctypes
+import inspect
 import json
 import os
 import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -36,7 +36,7 @@ from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_co
 PARENT_ENV = "MULTIAMC_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 LINGER_S = 0.2  # after the last step, before the node goes
-TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written
+TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written (then SIGALRM ends the node)
 MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
@@ -108,14 +108,14 @@ class GraphNode(Node):
 
     def subscription(self, topic: str, callback):
         """A subscription to one of the graph's topics; ``callback(msg, info)`` (a RunFailure ends the run)."""
-        guarded = self._guarded(callback)
         return self.create_subscription(message_class(TOPICS[topic].type), topic,
-                                        lambda msg, info: guarded(msg, info), self.qos)
+                                        _MessageAndInfo(self._guarded(callback)), self.qos)
 
     def wall_timer(self, period_s: float, callback, autostart: bool = True):
         """A timer on the steady wall clock (also in lock-step, where the node's own clock is sim time);
         ``autostart=False``: created cancelled, ``reset()`` starts it."""
-        return self.create_timer(period_s, self._guarded(callback), clock=self.wall_clock, autostart=autostart)
+        guarded = self._guarded(callback)
+        return self.create_timer(period_s, lambda: guarded(), clock=self.wall_clock, autostart=autostart)
 
     def poll_until(self, period_s: float, check) -> None:
         """Call ``check()`` every ``period_s`` on the wall clock until it returns True; then the timer is
@@ -205,6 +205,24 @@ class GraphNode(Node):
         return {"rejected": dict(self.guard.rejected)}
 
 
+class _MessageAndInfo:
+    """A subscription callback ``(msg, info)``: the info carries the sample's sequence number (step placement).
+
+    rclpy passes the info when the callback's signature names two parameters; its SingleThreadedExecutor then
+    calls ``callback(msg, info)``, its EventsExecutor (rclpy 7.1.6) ``callback((msg, info))``. Both work here.
+    """
+
+    __signature__ = inspect.Signature([inspect.Parameter(name, inspect.Parameter.POSITIONAL_ONLY)
+                                       for name in ("msg", "info")])
+
+    def __init__(self, callback):
+        self._callback = callback
+
+    def __call__(self, *args):
+        msg, info = args if len(args) == 2 else args[0]
+        self._callback(msg, info)
+
+
 class _StopRequest:
     """SIGINT / SIGTERM: set a flag the spin loop reads between callbacks (the running one completes).
 
@@ -214,12 +232,32 @@ class _StopRequest:
 
     def __init__(self):
         self.signal = None
-        for signum in STOP_SIGNALS:  # also if inherited ignored: the orchestrator stops us with it
-            signal.signal(signum, self._handle)
+        self.install()
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+    def install(self) -> None:
+        """The handlers, also if inherited ignored (the orchestrator stops us with them), or after rclpy's
+        EventsExecutor took both signals for itself."""
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, self._handle)
 
     def _handle(self, signum, frame):
         self.signal = signum
+
+
+def make_executor(kind: str, stop: _StopRequest, logger):
+    """The executor that spins the node: ``events`` (rclpy's EventsExecutor, where this rclpy has it) or
+    ``single`` (the SingleThreadedExecutor)."""
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            logger.warning("this rclpy has no EventsExecutor: spinning with the SingleThreadedExecutor")
+        else:
+            executor = EventsExecutor()
+            stop.install()  # it sets up its own SIGINT and SIGTERM handling (asio), which shuts rclpy down: ours win
+            return executor
+    return SingleThreadedExecutor()
 
 
 def middleware_defaults(env=os.environ) -> None:
@@ -284,7 +322,7 @@ def main(node_class, args=None) -> int:
     node = executor = None
     try:
         node = node_class(argv)
-        executor = SingleThreadedExecutor()
+        executor = make_executor(node.runtime["executor"], stop, node.get_logger())
         executor.add_node(node)
         while not node.done and stop.signal is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
@@ -315,15 +353,17 @@ def _shutdown(node: GraphNode | None, executor=None, code: int = 0) -> int:
         if path:
             try:
                 with open(path, "w", encoding="utf-8") as f:
-                    json.dump({**node.report(), "cpu_s": time.process_time()}, f)  # all threads, DDS's too
+                    # cpu_s: all threads, DDS's too; exit_code: for an orchestrator, should the alarm below end us
+                    json.dump({**node.report(), "cpu_s": time.process_time(), "exit_code": code}, f)
             except OSError as exc:
                 node.get_logger().error(f"cannot write the run report {path}: {exc.strerror or exc}")
                 code = code or 1
-        # Fast DDS's teardown was seen to hang now and then when peers leave at the same moment: the report is
-        # written, so make sure the process ends whatever the teardown does.
-        watchdog = threading.Timer(TEARDOWN_S, os._exit, args=(code,))
-        watchdog.daemon = True
-        watchdog.start()
+        # The middleware's teardown was seen to hang now and then when peers leave at the same moment; once,
+        # under the EventsExecutor, for a minute, and a watchdog thread that would have ended it never ran (the
+        # GIL stayed taken). The report is written, so the kernel ends the process (SIGALRM's default action) if
+        # the teardown, or the interpreter's exit after it, takes longer than TEARDOWN_S.
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.setitimer(signal.ITIMER_REAL, TEARDOWN_S)
         node.destroy_node()
     rclpy.try_shutdown()
     return code

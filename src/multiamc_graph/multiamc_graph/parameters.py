@@ -36,10 +36,13 @@ PROCESS_PARAMETERS = {
                                     "graph's topics, so that peers already running are discovered (0: an "
                                     "orchestrator has looked)"),
     "command_wait": (0.5, "real-time controller: fraction of Ts to wait for β(k) after y(k), then hold the last β"),
+    "executor": ("events", "what spins the node: events (rclpy's EventsExecutor, about 3x less CPU per "
+                           "callback) or single (the SingleThreadedExecutor)"),
     "inject_fault_at": (-1, "test facility: the step at which the node publishes a bad value (-1: never)"),
     "resume": (False, "supervisor restarted mid-run: take its steps and filter history from the live signals"),
 }
 MODES = ("lockstep", "realtime")
+EXECUTORS = ("events", "single")
 #: Declared by rclpy itself.
 _RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
@@ -82,6 +85,8 @@ def process_parameters(node, given: dict) -> dict:
         values[name] = value
     if values["mode"] not in MODES:
         raise UsageError(f"parameter mode: must be one of {', '.join(MODES)}, got {values['mode']!r}")
+    if values["executor"] not in EXECUTORS:
+        raise UsageError(f"parameter executor: must be one of {', '.join(EXECUTORS)}, got {values['executor']!r}")
     for name in ("match_timeout", "step_timeout", "command_wait"):
         if not values[name] > 0:
             raise UsageError(f"parameter {name}: must be > 0, got {values[name]!r}")

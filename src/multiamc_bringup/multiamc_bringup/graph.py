@@ -335,9 +335,9 @@ class Graph:
     def _run(self, timeout_s: float | None) -> GraphResult:
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
+        from multiamc_graph.executors import make_executor
         from .recorder import Recorder
         (self.out / "logs").mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
@@ -364,7 +364,7 @@ class Graph:
                     self.recorder, self.namespace, self.config.scheme, self.mode,
                     lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic(),
                     own_first=True)
-            executor = SingleThreadedExecutor(context=context)
+            executor = make_executor("events", context)
             executor.add_node(self.recorder)
             for name in self.nodes:
                 self._start(name)
@@ -454,13 +454,16 @@ class Graph:
         end = time.monotonic() + seconds
         recording = self.recorder.recording
         while (left := end - time.monotonic()) > 0:
-            if self.mode == "lockstep":
-                taken = recording.received
-                executor.spin_once(timeout_sec=0)
-                if recording.received == taken:
-                    time.sleep(min(BATCH_S, left))
-            else:
-                executor.spin_once(timeout_sec=left)
+            # a signal during a callback is raised once spin_once has returned, never through the executor's
+            # C++ (the EventsExecutor logs an exception that crosses it, with its traceback)
+            with self.interrupts.protected():
+                if self.mode == "lockstep":
+                    taken = recording.received
+                    executor.spin_once(timeout_sec=0)
+                    if recording.received == taken:
+                        time.sleep(min(BATCH_S, left))
+                else:
+                    executor.spin_once(timeout_sec=left)
             error = self.recorder.write_error
             if error is not None:
                 raise GraphError(f"writing the bag failed at step {self.recorder.recording.count('y')} "

@@ -29,6 +29,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from multiamc_bag.writer import THETA_STAR_TOPIC, encode_array
+from multiamc_graph.executors import MessageAndInfo
 from multiamc_graph.steps import ClockSteps, CommandSteps, SequenceSteps
 from multiamc_graph.strangers import node_names
 from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
@@ -143,7 +144,7 @@ class Recorder(Node):
 
     def _subscribe(self, topic) -> None:
         self.create_subscription(message_class(topic.type), self.names[topic.name],
-                                 partial(self._on_sample, topic.name), recorder_qos(), raw=True,
+                                 MessageAndInfo(partial(self._on_sample, topic.name)), recorder_qos(), raw=True,
                                  event_callbacks=quiet_events("subscription"))
 
     def release_history(self) -> None:

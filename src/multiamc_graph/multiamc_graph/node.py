@@ -9,7 +9,6 @@ did not match in time.
 from __future__ import annotations
 
 import ctypes
-import inspect
 import json
 import os
 import signal
@@ -19,13 +18,14 @@ from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from multiamc_core.config import ConfigError, check_parameter_file
 from multiamc_core.design import SingularDesignError
 
+from .executors import MessageAndInfo, make_executor
 from .guard import InputGuard
 from .environment import EnvironmentProblem, environment_domain_id
 from .parameters import UsageError, command_line_parameters, process_parameters, scenario_configuration, use_sim_time
@@ -109,7 +109,7 @@ class GraphNode(Node):
     def subscription(self, topic: str, callback):
         """A subscription to one of the graph's topics; ``callback(msg, info)`` (a RunFailure ends the run)."""
         return self.create_subscription(message_class(TOPICS[topic].type), topic,
-                                        _MessageAndInfo(self._guarded(callback)), self.qos)
+                                        MessageAndInfo(self._guarded(callback)), self.qos)
 
     def wall_timer(self, period_s: float, callback, autostart: bool = True):
         """A timer on the steady wall clock (also in lock-step, where the node's own clock is sim time);
@@ -205,24 +205,6 @@ class GraphNode(Node):
         return {"rejected": dict(self.guard.rejected)}
 
 
-class _MessageAndInfo:
-    """A subscription callback ``(msg, info)``: the info carries the sample's sequence number (step placement).
-
-    rclpy passes the info when the callback's signature names two parameters; its SingleThreadedExecutor then
-    calls ``callback(msg, info)``, its EventsExecutor (rclpy 7.1.6) ``callback((msg, info))``. Both work here.
-    """
-
-    __signature__ = inspect.Signature([inspect.Parameter(name, inspect.Parameter.POSITIONAL_ONLY)
-                                       for name in ("msg", "info")])
-
-    def __init__(self, callback):
-        self._callback = callback
-
-    def __call__(self, *args):
-        msg, info = args if len(args) == 2 else args[0]
-        self._callback(msg, info)
-
-
 class _StopRequest:
     """SIGINT / SIGTERM: set a flag the spin loop reads between callbacks (the running one completes).
 
@@ -232,32 +214,12 @@ class _StopRequest:
 
     def __init__(self):
         self.signal = None
-        self.install()
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
-
-    def install(self) -> None:
-        """The handlers, also if inherited ignored (the orchestrator stops us with them), or after rclpy's
-        EventsExecutor took both signals for itself."""
-        for signum in STOP_SIGNALS:
+        for signum in STOP_SIGNALS:  # also if inherited ignored: the orchestrator stops us with it
             signal.signal(signum, self._handle)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
     def _handle(self, signum, frame):
         self.signal = signum
-
-
-def make_executor(kind: str, stop: _StopRequest, logger):
-    """The executor that spins the node: ``events`` (rclpy's EventsExecutor, where this rclpy has it) or
-    ``single`` (the SingleThreadedExecutor)."""
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-        except ImportError:
-            logger.warning("this rclpy has no EventsExecutor: spinning with the SingleThreadedExecutor")
-        else:
-            executor = EventsExecutor()
-            stop.install()  # it sets up its own SIGINT and SIGTERM handling (asio), which shuts rclpy down: ours win
-            return executor
-    return SingleThreadedExecutor()
 
 
 def middleware_defaults(env=os.environ) -> None:
@@ -322,7 +284,7 @@ def main(node_class, args=None) -> int:
     node = executor = None
     try:
         node = node_class(argv)
-        executor = make_executor(node.runtime["executor"], stop, node.get_logger())
+        executor = make_executor(node.runtime["executor"], warn=node.get_logger().warning)
         executor.add_node(node)
         while not node.done and stop.signal is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

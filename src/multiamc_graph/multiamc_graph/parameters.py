@@ -21,6 +21,7 @@ from rclpy.parameter import Parameter
 
 from multiamc_core.config import Config, ConfigError, describe_field, parse_sections, split_parameters, yaml_value
 
+from .executors import EXECUTORS
 from .strangers import DISCOVERY_S
 
 #: Process parameters (not scenario fields): default and description.
@@ -42,7 +43,6 @@ PROCESS_PARAMETERS = {
     "resume": (False, "supervisor restarted mid-run: take its steps and filter history from the live signals"),
 }
 MODES = ("lockstep", "realtime")
-EXECUTORS = ("events", "single")
 #: Declared by rclpy itself.
 _RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
 

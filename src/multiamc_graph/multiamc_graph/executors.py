@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import inspect
 import signal
+import sys
 import threading
+from contextlib import contextmanager
 
 from rclpy.executors import SingleThreadedExecutor
 
@@ -44,8 +46,36 @@ def make_executor(kind: str, context=None, warn=None):
             if warn is not None:
                 warn("this rclpy has no EventsExecutor: spinning with the SingleThreadedExecutor")
         else:
-            return _keeping_signal_handlers(lambda: EventsExecutor(context=context))
+            with _stderr_with_a_file_descriptor() as usable:
+                if usable:
+                    return _keeping_signal_handlers(lambda: EventsExecutor(context=context))
+            if warn is not None:
+                warn("no standard error with a file descriptor, which rclpy's EventsExecutor needs (faulthandler): "
+                     "spinning with the SingleThreadedExecutor")
     return SingleThreadedExecutor(context=context)
+
+
+@contextmanager
+def _stderr_with_a_file_descriptor():
+    """rclpy's EventsExecutor calls ``faulthandler.enable()``, which needs ``sys.stderr.fileno()``; where
+    sys.stderr was replaced by an object without one (pytest's capture, a notebook), the process's own
+    standard error stands in while it is made. Yields False if there is none."""
+    def has_fd(stream) -> bool:
+        try:
+            return stream is not None and stream.fileno() >= 0
+        except (AttributeError, OSError, ValueError):
+            return False
+    if has_fd(sys.stderr):
+        yield True
+        return
+    if not has_fd(sys.__stderr__):
+        yield False
+        return
+    replaced, sys.stderr = sys.stderr, sys.__stderr__
+    try:
+        yield True
+    finally:
+        sys.stderr = replaced
 
 
 def _keeping_signal_handlers(make):

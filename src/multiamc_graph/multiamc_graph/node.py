@@ -39,8 +39,8 @@ LINGER_S = 0.2  # after the last step, before the node goes
 TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written (then SIGALRM ends the node)
 MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
-TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"
-STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}  # rclpy's switch for ~/get_type_description
+TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"  # rclpy's switch for ~/get_type_description
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 class RunFailure(RuntimeError):

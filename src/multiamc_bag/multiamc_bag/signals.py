@@ -50,6 +50,20 @@ def _hard_exit(status: int) -> None:
     os._exit(status)
 
 
+def _dropped_there(frame) -> bool:
+    """Whether an exception raised in ``frame`` would be printed and dropped by Python instead of propagating:
+    importlib's module-lock weakref callback (a Ctrl-C during an import was seen to land there)."""
+    code = None if frame is None else frame.f_code
+    return code is not None and code.co_name == "cb" and code.co_filename.startswith("<frozen importlib")
+
+
+def _deliver_again(signum: int) -> None:
+    """Send ``signum`` to this process again in a moment, once the main thread has left where it was."""
+    timer = threading.Timer(0.005, os.kill, args=(os.getpid(), signum))
+    timer.daemon = True
+    timer.start()
+
+
 def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGTERM), *,
                     grace_s: float | None = 5.0, keep_ignored: bool = True, quiet_pipe: bool = True) -> None:
     """Make each of ``signals`` end the program cleanly.
@@ -96,6 +110,9 @@ def exit_on_signals(prog: str | None = None, signals=(signal.SIGINT, signal.SIGT
     def handler(signum, frame):
         if state["signum"] is not None:  # a second signal: do not wait for the cleanup
             _hard_exit(EXIT_STATUS.get(state["signum"], 128 + state["signum"]))
+        if _dropped_there(frame):
+            _deliver_again(signum)
+            return
         state["signum"] = signum
         status = EXIT_STATUS.get(signum, 128 + signum)
         try:
@@ -156,6 +173,9 @@ class Interrupts:
 
     def _handle(self, signum, frame) -> None:
         name = signal.Signals(signum).name
+        if self.signum is None and not self._depth and _dropped_there(frame):
+            _deliver_again(signum)
+            return
         if self.signum is not None:
             self.hurry = True
             self._say(f"{name} again: skipping what is optional (figures); the cleanup goes on")

@@ -36,31 +36,42 @@ def _decimal_constants():
         return hi, lo, float(32 / Decimal(2).ln()), table
 
 
-_LN2_32_HI, _LN2_32_LO, _INV_LN2_32, _EXP2_TABLE = _decimal_constants()
+# exp's constants are 0-d arrays: numpy combines one with an array faster than a Python number (same bits)
+_LN2_32_HI, _LN2_32_LO, _INV_LN2_32, _EXP2_TABLE = (np.array(c) for c in _decimal_constants())
 # 1/n!, n = 6..0: the Taylor polynomial of e^r for |r| ≤ ln2/64 (truncation below 1e-17 relative)
-_EXP_COEFFICIENTS = tuple(1.0 / math.factorial(n) for n in range(6, -1, -1))
+_EXP_COEFFICIENTS = tuple(np.array(1.0 / math.factorial(n)) for n in range(6, -1, -1))
+_EXP_LOWEST, _EXP_HIGHEST, _EXP_ZERO_BELOW = np.array(-709.0), np.array(709.7), np.array(-708.0)
+_LOW_FIVE_BITS, _FIVE, _EXPONENT_BIAS, _MANTISSA_BITS = (np.array(v, dtype=np.int64) for v in (31, 5, 1023, 52))
+
+
+#: At most this many sums at once (the product of the other axes) go through ``np.add.accumulate``.
+_ACCUMULATE_SUMS = 32
 
 
 def ordered_sum(values, axis: int = -1) -> np.ndarray:
-    """Σ of ``values`` along ``axis``, added left to right (independent of the SIMD width and the array's size)."""
+    """Σ of ``values`` along ``axis``, added left to right (independent of the SIMD width and the array's size).
+
+    A few sums (a single run's step) take one ``np.add.accumulate``, whose partial sums numpy defines as
+    r[j] = r[j-1] + a[j]; many (a batch) take one vectorised addition per term, across the sums. Both add
+    in the same order, so both give the same bits; only their speed differs.
+    """
     values = np.asarray(values, dtype=float)
     axis = axis % values.ndim
     before = (slice(None),) * axis
-    if values.shape[axis] == 0:
+    terms = values.shape[axis]
+    if terms == 0:
         return np.zeros(values.shape[:axis] + values.shape[axis + 1:])
+    if values.size <= _ACCUMULATE_SUMS * terms:
+        return np.add.accumulate(values, axis=axis)[before + (-1,)]
     total = values[before + (0,)].copy()
-    for j in range(1, values.shape[axis]):
+    for j in range(1, terms):
         total += values[before + (j,)]
     return total
 
 
 def ordered_dot(a, b) -> np.ndarray:
     """Σ_j a[..., j]·b[..., j], one product at a time, left to right (broadcast over the leading axes)."""
-    products = np.multiply(a, b, dtype=float)  # every product at once; the sum below keeps its order
-    total = products[..., 0].copy()
-    for j in range(1, products.shape[-1]):
-        total += products[..., j]
-    return total
+    return ordered_sum(np.multiply(a, b, dtype=float), axis=-1)  # every product at once; the sum keeps its order
 
 
 def exp(x) -> np.ndarray:
@@ -73,32 +84,29 @@ def exp(x) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     shape, x = x.shape, x.reshape(-1)  # at least 1-D, for the in-place steps
-    xs = np.minimum(np.maximum(x, -709.0), 709.7)
-    k = xs * _INV_LN2_32
+    xs = np.minimum(np.maximum(x, _EXP_LOWEST), _EXP_HIGHEST)
+    k = np.multiply(xs, _INV_LN2_32)
     np.rint(k, out=k)
-    r = k * _LN2_32_HI
+    r = np.multiply(k, _LN2_32_HI)
     np.subtract(xs, r, out=r)
     r -= np.multiply(k, _LN2_32_LO, out=xs)  # r = (x - k·hi) - k·lo
-    poly = _EXP_COEFFICIENTS[0] * r
+    poly = np.multiply(_EXP_COEFFICIENTS[0], r)
     poly += _EXP_COEFFICIENTS[1]
     for c in _EXP_COEFFICIENTS[2:]:
         poly *= r
         poly += c
     with np.errstate(invalid="ignore"):
         whole = k.astype(np.int64)  # NaN gives an arbitrary integer; poly is NaN there anyway
-    poly *= _EXP2_TABLE[whole & 31]
-    whole >>= 5  # in [-1023, 1023] for the clipped x; -1023 (exponent field 0) only where x < -708, zeroed below
-    poly *= _power_of_two(whole)
-    np.copyto(poly, np.inf, where=x > 709.7)
-    np.copyto(poly, 0.0, where=x < -708.0)
+    poly *= _EXP2_TABLE[np.bitwise_and(whole, _LOW_FIVE_BITS)]
+    # 2^m, m = whole >> 5 in [-1023, 1023] for the clipped x, exactly from the IEEE exponent bits; m = -1023
+    # (exponent field 0, i.e. 0) only where x < -708, zeroed below
+    whole >>= _FIVE
+    whole += _EXPONENT_BIAS
+    whole <<= _MANTISSA_BITS
+    poly *= whole.view(np.float64)
+    np.copyto(poly, np.inf, where=x > _EXP_HIGHEST)
+    np.copyto(poly, 0.0, where=x < _EXP_ZERO_BELOW)
     return poly.reshape(shape)
-
-
-def _power_of_two(k) -> np.ndarray:
-    """2^k for whole k in [-1022, 1023], exactly, from the IEEE exponent bits (k = -1023 gives 0)."""
-    k = k + 1023
-    k <<= 52
-    return k.view(np.float64)
 
 
 def solve(matrix, rhs) -> tuple[np.ndarray, np.ndarray]:

@@ -6,6 +6,9 @@ import numpy as np
 from .arithmetic import exp, ordered_sum
 from .family import as_points
 
+#: Up to this many bumps (candidates × points), exp is taken of all of them at once (see Mixer.weights).
+SMALL_BATCH = 64
+
 
 class Mixer:
     """Mixing weights from bumps centred on each box Ω_i = [L_i, U_i] ⊂ R^p.
@@ -33,7 +36,8 @@ class Mixer:
             raise ValueError(f"the boxes' bounds must both be (N, p), got {self.lower.shape} and {self.upper.shape}")
         self._centre = (self.lower + self.upper) / 2
         self._half = (self.upper - self.lower) / 2
-        self._omega = (self.lower.min(axis=0), self.upper.max(axis=0))
+        # Ω's bounds per coordinate, as columns: (p, 1)
+        self._omega_lower, self._omega_upper = self.lower.min(axis=0)[:, None], self.upper.max(axis=0)[:, None]
         # coordinate first, then candidate, then a unit axis for the points: (p, N, 1)
         self._centre_t, self._half_t = self._centre.T[:, :, None], self._half.T[:, :, None]
         self._lower_t, self._upper_t = self.lower.T[:, :, None], self.upper.T[:, :, None]
@@ -43,7 +47,7 @@ class Mixer:
         theta = as_points(theta, self.lower.shape[1])
         lead, p = theta.shape[:-1], theta.shape[-1]
         # candidates before points, so every operation runs along the batch: (N, M) for M points
-        t = np.minimum(np.maximum(theta.reshape(-1, p).T, self._omega[0][:, None]), self._omega[1][:, None])
+        t = np.minimum(np.maximum(theta.reshape(-1, p).T, self._omega_lower), self._omega_upper)
         with np.errstate(divide="ignore", invalid="ignore"):
             for c in range(p):  # Σ_c log ψ(x_c), left to right; -inf outside the open box
                 x2 = np.square((t[c] - self._centre_t[c]) / self._half_t[c])
@@ -51,10 +55,14 @@ class Mixer:
                 log_bump = term if c == 0 else log_bump + term
             peak = log_bump.max(axis=0)
             shifted = log_bump - peak
-        # e^-inf = 0: only the positive bumps need exp (NaN marks a point on the edge, set below)
-        positive = np.flatnonzero(log_bump > -np.inf)
-        raw = np.zeros(shifted.shape)
-        raw.reshape(-1)[positive] = exp(shifted.reshape(-1)[positive])
+        # e^-inf = 0 (NaN marks a point on the edge, set below). A batch takes exp of its positive bumps
+        # only (most are 0); a few points take it of all at once, which costs fewer numpy calls
+        if shifted.size <= SMALL_BATCH:
+            raw = exp(shifted)
+        else:
+            positive = np.flatnonzero(log_bump > -np.inf)
+            raw = np.zeros(shifted.shape)
+            raw.reshape(-1)[positive] = exp(shifted.reshape(-1)[positive])
         on_edge = ~np.isfinite(peak)
         if on_edge.any():
             held = np.all((t[:, None, :] >= self._lower_t) & (t[:, None, :] <= self._upper_t), axis=0)

@@ -27,8 +27,16 @@ class MixingMulticontroller:
 
     def step(self, error, beta) -> np.ndarray:
         """u(k) from e(k) (B,) and β(k) (B, N)."""
-        u_i = self._candidates.step(error)
-        return -ordered_dot(beta, u_i)
+        return self.complete(self.prepare(error), beta)
+
+    def prepare(self, error) -> np.ndarray:
+        """The part of a step that needs only e(k) (B,): every candidate's u_i(k), (B, N). A node runs it when
+        y(k) comes, so that β(k)'s arrival costs only :meth:`complete`."""
+        return self._candidates.step(error)
+
+    def complete(self, prepared, beta) -> np.ndarray:
+        """u(k) from :meth:`prepare`'s u_i(k) and β(k) (B, N)."""
+        return -ordered_dot(beta, prepared)
 
 
 class PolePlacementController:
@@ -82,6 +90,15 @@ class PolePlacementController:
         self._law.reset()
 
     def step(self, error, theta_hat) -> np.ndarray:
+        """u(k) from e(k) (B,) and θ̂(k) (B, p)."""
+        return self.complete(self.prepare(error), theta_hat)
+
+    def prepare(self, error) -> np.ndarray:
+        """e(k) (B,) as it is: the law's coefficients, and so all of its step, wait for θ̂(k) (the same
+        two-part step as :class:`MixingMulticontroller`'s)."""
+        return np.asarray(error, dtype=float)
+
+    def complete(self, error, theta_hat) -> np.ndarray:
         """u(k) from e(k) (B,) and θ̂(k) (B, p)."""
         theta_hat = np.asarray(theta_hat, dtype=float).reshape(self._batch, self._p)
         if np.any(~((theta_hat >= self._lower) & (theta_hat <= self._upper))):

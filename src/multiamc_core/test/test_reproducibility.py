@@ -303,3 +303,42 @@ def test_solve_gives_a_system_the_same_bits_alone_and_in_a_batch_that_pivots_dif
         assert x[r].tobytes() == alone_x.tobytes() and abs_det[r].tobytes() == alone_det.tobytes()
     np.testing.assert_allclose(x, np.linalg.solve(matrix, rhs[..., None])[..., 0], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(abs_det, np.abs(np.linalg.det(matrix)), rtol=1e-9)
+
+
+def test_ordered_sum_adds_left_to_right_with_one_call_and_with_one_per_term():
+    """``ordered_sum`` takes one ``np.add.accumulate`` for a few sums and one addition per term for many: both
+    equal a plain left-to-right sum of Python floats, bit for bit, on terms whose sum depends on the order
+    (added right to left, some of them give other bits)."""
+    from multiamc_core.arithmetic import _ACCUMULATE_SUMS, ordered_dot, ordered_sum
+    rng = np.random.default_rng(5)
+    terms = rng.normal(size=(40, 3 * _ACCUMULATE_SUMS)) * 10.0 ** rng.integers(-12, 12, size=(40, 3 * _ACCUMULATE_SUMS))
+
+    def left_to_right(column):
+        total = float(column[0])
+        for value in column[1:]:
+            total += float(value)
+        return total
+
+    expected = np.array([left_to_right(terms[:, j]) for j in range(terms.shape[1])])
+    backwards = np.array([left_to_right(terms[::-1, j]) for j in range(terms.shape[1])])
+    assert not np.array_equal(backwards, expected)  # the order matters for these terms
+    for sums in (1, _ACCUMULATE_SUMS, _ACCUMULATE_SUMS + 1, terms.shape[1]):  # both ways of adding
+        assert ordered_sum(terms[:, :sums], axis=0).tobytes() == expected[:sums].tobytes()
+        assert ordered_sum(terms[:, :sums].T, axis=-1).tobytes() == expected[:sums].tobytes()
+    assert ordered_dot(terms.T, np.ones_like(terms.T)).tobytes() == expected.tobytes()
+    assert float(ordered_sum(terms[:, 0])) == expected[0]
+
+
+def test_the_mixer_gives_a_point_the_same_bits_alone_and_in_a_batch():
+    """``Mixer.weights`` takes exp of every bump for a few points and of the positive ones only for a batch:
+    the same bits either way, on the subsets' edges and outside Ω too."""
+    from multiamc_core.mixer import SMALL_BATCH, Mixer
+    config = load_config(ROOT / "config" / "two_cart.yaml")
+    mixer = Mixer(config.lower, config.upper)
+    edges = np.concatenate([config.lower[:, 0], config.upper[:, 0]])
+    points = np.concatenate([edges, np.nextafter(edges, 0), np.nextafter(edges, 5), [-1.0, 0.0, 3.5, 9.0],
+                             np.random.default_rng(2).uniform(0.0, 4.0, 100)])[:, None]
+    assert points.size * config.lower.shape[0] > SMALL_BATCH >= config.lower.shape[0]
+    batch = mixer.weights(points)
+    for point, beta in zip(points, batch):
+        assert mixer.weights(point[None]).tobytes() == beta.tobytes()

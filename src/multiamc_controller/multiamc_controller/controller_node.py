@@ -43,6 +43,7 @@ class ControllerNode(GraphNode):
         self.commands: dict[int, object] = {}  # step -> command
         self.step = 0
         self.last_y = None
+        self.prepared = None  # (y_m(k), the controller's prepared step) of the current step k, once y(k) is there
         self.last_command = None  # the last good command (held when one is late or rejected)
         self.held_commands = 0
         self.command_timeout = self.runtime["command_wait"] * cfg.sample_time  # s
@@ -123,25 +124,35 @@ class ControllerNode(GraphNode):
 
     def _run_ready_steps(self, late: int | None = None) -> None:
         """Compute u(k) for every step whose y(k) and command(k) are there (or, real-time, whose command is
-        late: step ``late`` has passed its deadline)."""
+        late: step ``late`` has passed its deadline). The part of u(k) that needs only y(k) is done as soon as
+        y(k) is there, before the command is waited for."""
         while self.ready and self.step in self.outputs and not self.done:
             k = self.step
             y, arrived = self.outputs[k]
+            if self.prepared is None:
+                self.prepared = self._prepare(k, y)
             command = self._command_for_step(arrived, late == k)
             if command is None:
                 return
             del self.outputs[k]
-            if self.guard.accept("y", k, y):
-                self.last_y = y
-            ref = self.y_ref(k)
-            y_used = ref if self.last_y is None else self.last_y
-            u = self.controller.step(np.array([y_used - ref]), np.asarray(command, dtype=float)[None])
+            ref, prepared = self.prepared
+            self.prepared = None
+            u = self.controller.complete(prepared, np.asarray(command, dtype=float)[None])
             fault = k == self.runtime["inject_fault_at"]  # test facility: a NaN u
             self.pubs["u"].publish(Float64(data=float("nan") if fault else float(u[0])))
             self.pubs["y_ref"].publish(Float64(data=ref))
             self.step = k + 1
             if self.step == self.config.steps:
                 self.finish()
+
+    def _prepare(self, k: int, y: float) -> tuple:
+        """(y_m(k), the controller's step as far as e(k) takes it); a rejected y(k) is replaced by the last
+        good one (by y_m(k) before there is one)."""
+        if self.guard.accept("y", k, y):
+            self.last_y = y
+        ref = self.y_ref(k)
+        y_used = ref if self.last_y is None else self.last_y
+        return ref, self.controller.prepare(np.array([y_used - ref]))
 
     def report(self) -> dict:
         return {"steps": self.step, "rejected": dict(self.guard.rejected), "held_commands": self.held_commands,

@@ -115,6 +115,9 @@ def test_lockstep_controller_waits_for_the_command_of_its_step(ros):
     ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
     peers = Peers()
     controller = ControllerNode()
+    prepared = []  # the errors the candidates were stepped on, in order
+    prepare = controller.controller.prepare
+    controller.controller.prepare = lambda error: prepared.append(float(error[0])) or prepare(error)
     nodes = [controller, *peers.nodes]
     assert spin_until(nodes, peers.matched)
     for y in ref.y[0]:
@@ -124,6 +127,8 @@ def test_lockstep_controller_waits_for_the_command_of_its_step(ros):
     assert spin_until(nodes, lambda: len(peers.u) == 3)
     spin_until(nodes, lambda: False, timeout=0.5)
     assert len(peers.u) == 3  # y(3..9) are there, β(3) is not: u(3) is never computed from β(2)
+    # ... but the candidates have stepped on e(3) already, once: β(3) will only be blended in
+    assert prepared == [float(ref.y[0][k] - ref.y_ref[0][k]) for k in range(4)]
     peers.send_commands(ref, range(3, 10))
     peers.send_diagnostics(range(3, 10))
     assert spin_until(nodes, lambda: controller.done and len(peers.u) == 10)

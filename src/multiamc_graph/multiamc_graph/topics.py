@@ -61,7 +61,7 @@ TOPICS = {t.name: t for t in (
     Topic("y_history", FLOAT64_ARRAY, "plant", {"supervisor": ALL_SCHEMES},
           meaning="y(-1), ..., y(-n), once before step 0 (the estimators' filter history)"),
     Topic("/clock", CLOCK, "plant", {"supervisor": ALL_SCHEMES, "controller": ALL_SCHEMES}, lockstep_only=True,
-          meaning="sim time k·Ts, just before y(k)"),
+          meaning="sim time k·Ts, just after y(k)"),
     Topic("diagnostics", FLOAT64_ARRAY, "supervisor", {"controller": ALL_SCHEMES},
           meaning="[k, σ (1-based), J_1..J_M, θ_1..θ_M] of step k (each θ_i its p values), after its commands"),
     Topic("beta", FLOAT64_ARRAY, "supervisor", {"controller": MIXING}, schemes=MIXING,

@@ -1,7 +1,8 @@
 """The plant node: the scenario's simulated plant, stepping the loop.
 
 Publishes ``y`` (one sample per step), ``y_history`` (once, before step 0:
-y(-1..-n)) and, in lock-step, ``/clock`` (sim time k·Ts, just before y(k));
+y(-1..-n)) and, in lock-step, ``/clock`` (sim time k·Ts, just after y(k): nothing in
+the loop waits for it);
 subscribes to ``u``. Lock-step: step k+1 starts when u(k) has arrived.
 Real-time: a wall-clock tick every Ts applies u(k-1) if it has arrived, else
 holds the last input and counts a deadline miss. Before step 0 it checks
@@ -83,18 +84,19 @@ class PlantNode(GraphNode):
 
     # -- the loop -------------------------------------------------------------------------------------
     def _publish_step(self) -> None:
-        """Publish /clock (lock-step) and y(k) for k = next_step."""
+        """Publish y(k) for k = next_step, then (lock-step) /clock = k·Ts: the supervisor and the controller take
+        y(k) first, and the time's delivery is off the loop's path (3 deliveries a step, one fifth of its speed)."""
         k = self.next_step
-        if self.lockstep:
-            sec, nanosec = divmod(k * self.ts_ns, 1_000_000_000)
-            clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = sec, nanosec
-            self.pubs["/clock"].publish(clock)
         y = float(self.plant.measure()[0])
         self.sent_at[k] = time.perf_counter()
         self.sent_at.pop(k - LATE_WINDOW, None)  # a u that never came (a dead controller) is forgotten
         self.inputs.pop(k - LATE_WINDOW, None)  # a u that came after its tick (real-time) too
         self.pubs["y"].publish(Float64(data=float("nan") if k == self.runtime["inject_fault_at"] else y))
+        if self.lockstep:
+            sec, nanosec = divmod(k * self.ts_ns, 1_000_000_000)
+            clock = Clock()
+            clock.clock.sec, clock.clock.nanosec = sec, nanosec
+            self.pubs["/clock"].publish(clock)
         self.next_step += 1
 
     def _apply(self, k: int) -> None:

@@ -64,6 +64,17 @@ class Loop:
                 self.u.publish(Float64(data=u))
 
 
+class _Noted:
+    """A publisher that notes its topic in ``published`` at each publication."""
+
+    def __init__(self, publisher, topic, published):
+        self.publisher, self.topic, self.published = publisher, topic, published
+
+    def publish(self, msg):
+        self.published.append(self.topic)
+        self.publisher.publish(msg)
+
+
 def _driven(config, inputs):
     """y(0..) of the core's plant for the scenario, driven by ``inputs``."""
     reference = make_plant(config, [config.theta], [config.case], [config.seed])
@@ -87,9 +98,13 @@ def test_lockstep_plant_applies_each_u_before_the_next_step(ros):
         return [float(inputs[k])]
     peer = Loop(answer)
     plant = PlantNode()
+    published = []  # the topics of the plant's publications, in order
+    for topic in ("y", "/clock"):
+        plant.pubs[topic] = _Noted(plant.pubs[topic], topic, published)
     assert spin_until([plant, peer.node], lambda: plant.done)
     assert plant.outcome is None
     assert published_before == list(range(30))  # y(k+1) only after u(k)
+    assert published == ["y", "/clock"] * 30  # y(k) first: nothing in the loop waits for the time
     expected, history = _driven(config, inputs)
     assert peer.y == expected  # bit for bit: the same plant driven by the same u
     assert peer.history == [history]

@@ -348,9 +348,10 @@ def test_an_override_of_a_nodes_own_field_reaches_that_node(workspace, tmp_path)
 # run, two runs at once on 2 cores) lost the oldest and then counted every later sample of the graph's own writer
 # as a stranger's.
 def test_a_signal_while_the_recorder_decodes_a_sample_is_raised_after_the_sample_is_stored(workspace, monkeypatch):
-    """rclpy's deserialization runs the message class's Python __init__ from C++: an interruption raised in
-    there came out as a TypeError (a traceback and exit 1 under Ctrl-C). The recorder takes each sample as a
-    protected section, so the interruption comes after the sample."""
+    """An interruption that lands while the recorder decodes a sample must not cut it (rclpy's deserialization,
+    which the recorder once used, ran the message class's Python __init__ from C++ and turned the interruption
+    into a TypeError: a traceback and exit 1 under Ctrl-C). The recorder takes each sample as a protected
+    section, so the interruption comes after the sample."""
     import rclpy
     from rclpy.context import Context
     from rclpy.serialization import serialize_message
@@ -359,12 +360,12 @@ def test_a_signal_while_the_recorder_decodes_a_sample_is_raised_after_the_sample
     import multiamc_bringup.recorder as recorder_module
     from multiamc_bag.signals import Interrupted, Interrupts
     interrupts = Interrupts("test")  # not installed: its handler is called where the signal would land
-    real = recorder_module.deserialize_message
+    real = recorder_module._decode
 
     def signal_arrives_inside(data, message_type):
         interrupts._handle(signal.SIGINT, None)
         return real(data, message_type)
-    monkeypatch.setattr(recorder_module, "deserialize_message", signal_arrives_inside)
+    monkeypatch.setattr(recorder_module, "_decode", signal_arrives_inside)
     context = Context()
     rclpy.init(context=context, domain_id=next_domain_id())
     try:

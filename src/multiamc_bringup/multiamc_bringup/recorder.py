@@ -25,16 +25,17 @@ from functools import partial
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
 
-from multiamc_bag.writer import THETA_STAR_TOPIC, encode_array
+from multiamc_bag.writer import THETA_STAR_TOPIC, TYPESTORE, encode_array
 from multiamc_graph.executors import MessageAndInfo
 from multiamc_graph.steps import ClockSteps, CommandSteps, SequenceSteps
 from multiamc_graph.strangers import node_names
-from multiamc_graph.topics import FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
+from multiamc_graph.topics import CLOCK, FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
 
 COMMANDS = ("beta", "theta_sigma")
+#: CDR bytes -> message, for the two topics whose content places a sample (diagnostics' k, /clock's time):
+#: rosbags' decoder, 3x faster here than rclpy's deserialize_message (no Python message class to build).
+_decode = TYPESTORE.deserialize_cdr
 HISTORY = "y_history"
 
 
@@ -196,14 +197,14 @@ class Recorder(Node):
         elif topic in self.commands:
             placed = self.commands[topic].on_command(info, data)
         elif topic == "diagnostics":
-            row = deserialize_message(data, Float64MultiArray).data
+            row = _decode(data, FLOAT64_ARRAY).data
             k = int(row[0]) if len(row) and math.isfinite(row[0]) else self.recording.count(topic)
             placed = [(k, data)]
             for command, placement in self.commands.items():
                 for step, command_data in placement.on_diagnostics(info, k):
                     self._store(command, step, command_data)
         elif topic == "/clock":
-            clock = deserialize_message(data, Clock).clock
+            clock = _decode(data, CLOCK).clock
             k = self.clock.step(info, clock.sec * 1_000_000_000 + clock.nanosec)
             placed = [] if k is None else [(k, data)]
             if k is None:

@@ -85,7 +85,8 @@ class PlantNode(GraphNode):
     # -- the loop -------------------------------------------------------------------------------------
     def _publish_step(self) -> None:
         """Publish y(k) for k = next_step, then (lock-step) /clock = k·Ts: the supervisor and the controller take
-        y(k) first, and the time's delivery is off the loop's path (3 deliveries a step, one fifth of its speed)."""
+        y(k) first, and the time's three deliveries are off the loop's path (with the clock first, lock-step
+        ran about a fifth slower)."""
         k = self.next_step
         y = float(self.plant.measure()[0])
         self.sent_at[k] = time.perf_counter()

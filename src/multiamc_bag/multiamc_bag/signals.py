@@ -156,7 +156,6 @@ class Interrupts:
         self.hurry = False
         self._depth = 0
         self._pending = False
-        self._section = _ProtectedSection(self)
 
     def install(self) -> "Interrupts":
         """Handle SIGINT and SIGTERM; SIGPIPE gets its default action back (output piped into ``head`` ends
@@ -193,32 +192,17 @@ class Interrupts:
         except (OSError, ValueError):
             pass
 
-    def protected(self) -> "_ProtectedSection":
+    def protected(self) -> "Interrupts":
         """A section a signal must not cut (``with interrupts.protected():``): the interruption is raised when it
-        ends. Sections nest. The recorder enters one per sample, so it is a plain context manager, not a
-        generator (a third of the cost)."""
-        return self._section
+        ends. Sections nest. The recorder enters one per sample, so this is the object itself with
+        ``__enter__``/``__exit__``, not a generator (a third of the cost)."""
+        return self
 
-    def _enter(self) -> None:
+    def __enter__(self) -> None:
         self._depth += 1
 
-    def _leave(self) -> None:
+    def __exit__(self, *exc_info) -> None:
         self._depth -= 1
         if not self._depth and self._pending:
             self._pending = False
             raise Interrupted(self.signum)
-
-
-class _ProtectedSection:
-    """The context manager of :meth:`Interrupts.protected` (one per Interrupts; the depth count is there)."""
-
-    __slots__ = ("_interrupts",)
-
-    def __init__(self, interrupts: Interrupts):
-        self._interrupts = interrupts
-
-    def __enter__(self) -> None:
-        self._interrupts._enter()
-
-    def __exit__(self, *exc_info) -> None:
-        self._interrupts._leave()

@@ -24,7 +24,6 @@ from collections import Counter
 from functools import partial
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 
 from multiamc_bag.writer import THETA_STAR_TOPIC, TYPESTORE, encode_array
 from multiamc_graph.executors import MessageAndInfo
@@ -33,10 +32,10 @@ from multiamc_graph.strangers import node_names
 from multiamc_graph.topics import CLOCK, FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
 
 COMMANDS = ("beta", "theta_sigma")
-#: CDR bytes -> message, for the two topics whose content places a sample (diagnostics' k, /clock's time):
-#: rosbags' decoder, 3x faster here than rclpy's deserialize_message (no Python message class to build).
-_decode = TYPESTORE.deserialize_cdr
 HISTORY = "y_history"
+#: CDR bytes -> message (rosbags' decoder: 3x faster here than rclpy's deserialize_message, which builds a Python
+#: message), for the samples whose content places them (diagnostics' k, /clock's time) and for ``values``.
+_decode = TYPESTORE.deserialize_cdr
 
 
 #: Samples per topic that a Recording keeps in memory (the bag holds them all).
@@ -82,11 +81,11 @@ class Recording:
 
 
 def _plain(type_name: str, data: bytes):
-    msg = deserialize_message(data, message_class(type_name))
+    msg = _decode(data, type_name)
     if type_name == FLOAT64:
-        return msg.data
+        return float(msg.data)
     if type_name == FLOAT64_ARRAY:
-        return tuple(msg.data)
+        return tuple(msg.data.tolist())
     return msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
 
 

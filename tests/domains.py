@@ -1,21 +1,14 @@
 """What the repository-level tests share: the repository, the install space, ROS_DOMAIN_IDs that never collide."""
-import itertools
-import os
 import threading
 import time
 from pathlib import Path
 
+from multiamc_graph.testing import next_domain
+
 ROOT = Path(__file__).resolve().parent.parent
 INSTALL = ROOT / "ros2_ws" / "install"
 
-# MULTIAMC_TEST_DOMAIN_BASE lets test sessions that run side by side on one machine take disjoint ranges
-_base = int(os.environ.get("MULTIAMC_TEST_DOMAIN_BASE", os.getpid()))
-_domains = (1 + (_base + i) % 230 for i in itertools.count())
-
-
-def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID not used before in this test session."""
-    return next(_domains)
+next_domain_id = next_domain  # one sequence for the node tests and these: never the same domain twice at once
 
 
 def signal_when(graph, name: str, at_step: int, sig) -> threading.Thread:

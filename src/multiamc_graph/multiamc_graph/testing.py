@@ -12,14 +12,29 @@ from rclpy.signals import SignalHandlerOptions
 
 from .node import middleware_defaults
 
-# MULTIAMC_TEST_DOMAIN_BASE lets test sessions that run side by side on one machine take disjoint ranges
-# (the node tests use the upper half of the range the repository-level tests start from)
-_BASE = int(os.environ.get("MULTIAMC_TEST_DOMAIN_BASE", os.getpid() * 7)) + 30
-_DOMAINS = (1 + (_BASE + i) % 230 for i in itertools.count())
+DOMAIN_IDS = 230  # ROS_DOMAIN_IDs 1..230 (Fast DDS' ports stay in range up to 232)
+
+
+def domain_ids(environ=os.environ):
+    """A test process's ROS_DOMAIN_IDs, in the order they are handed out (an endless generator).
+
+    Under pytest-xdist each worker takes a slice of its own (gw0 the first of PYTEST_XDIST_WORKER_COUNT),
+    so graphs of two workers never share a domain; MULTIAMC_TEST_DOMAIN_BASE (else the process id) picks
+    where in its slice a session starts, so that test sessions side by side seldom meet either.
+    """
+    workers = int(environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    worker = int(environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw"))
+    size = DOMAIN_IDS // workers
+    base = int(environ.get("MULTIAMC_TEST_DOMAIN_BASE", os.getpid()))
+    return (1 + worker * size + (base + i) % size for i in itertools.count())
+
+
+_DOMAINS = domain_ids()
 
 
 def next_domain() -> int:
-    """A ROS_DOMAIN_ID not used before in this process."""
+    """A ROS_DOMAIN_ID not handed out before in this process (until its slice wraps around), and never one
+    another pytest-xdist worker of this session hands out."""
     return next(_DOMAINS)
 
 

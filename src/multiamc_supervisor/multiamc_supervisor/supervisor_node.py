@@ -51,6 +51,8 @@ class SupervisorNode(GraphNode):
         self.history = None  # the filters' history, once known
         self.warm_up = False  # no y_history publisher: steps 0..n hold the initial estimates
         self.ready = False
+        self.later = None  # real time: (k, output, θσ) whose diagnostics (and θσ beside β) wait for u(k)
+        self.published = False  # this process has published a step
         if not self.resuming:
             self.subscription("y_history", self._on_history)
         self.subscription("y", self._on_y)
@@ -69,6 +71,7 @@ class SupervisorNode(GraphNode):
             self._run_ready_steps()
 
     def _on_y(self, msg, info) -> None:
+        self._publish_later()
         k = self.step_of(self.y_steps, info)
         if k is None:
             return
@@ -79,6 +82,7 @@ class SupervisorNode(GraphNode):
         self._run_ready_steps()
 
     def _on_u(self, msg, info) -> None:
+        self._publish_later()  # u(k) has come: step k's loop is closed
         k = self.step_of(self.u_steps, info)
         if k is None:
             return
@@ -165,7 +169,13 @@ class SupervisorNode(GraphNode):
                 self.finish()
 
     def _publish(self, k: int, out) -> None:
-        """The controller's command first (β, or θσ for APPC: the loop waits for it), then the rest."""
+        """The controller's command first (β, or θσ for APPC: the loop waits for it), then the rest.
+
+        In real time the rest waits until u(k) is here or the next y comes (:meth:`_publish_later`), so that
+        neither its publication nor its deliveries compete with the controller and the plant for the CPU while
+        the loop waits for u(k). In lock-step it goes at once: there it overlaps the controller's and the
+        plant's step, where after u(k) it would delay this node's next one. A process's first step publishes it
+        all at once: its diagnostics tell the controller at which step this process's commands begin."""
         fault = k == self.runtime["inject_fault_at"]  # test facility: a wrong-length β and a NaN θσ
         theta = np.full(out.theta_sigma.shape[1], np.nan) if fault else out.theta_sigma[0]
         if "beta" in self.pubs:
@@ -173,10 +183,27 @@ class SupervisorNode(GraphNode):
             self.pubs["beta"].publish(Float64MultiArray(data=beta.tolist()))
         else:
             self.pubs["theta_sigma"].publish(Float64MultiArray(data=theta.tolist()))
+        self._publish_later()  # an earlier step's, where one callback ran several steps
+        self.later = (k, out, theta)
+        first, self.published = not self.published, True
+        if first or self.lockstep or k in self.inputs:  # k in inputs: u(k) came first (a supervisor catching up)
+            self._publish_later()
+
+    def _publish_later(self) -> None:
+        """The diagnostics of the last step published, and its θσ beside β (nothing if already sent)."""
+        if self.later is None:
+            return
+        k, out, theta = self.later
+        self.later = None
         diagnostics = np.concatenate([[k, out.sigma[0] + 1], out.performance[0], out.estimates[0].ravel()])
         self.pubs["diagnostics"].publish(Float64MultiArray(data=diagnostics.tolist()))
         if "beta" in self.pubs:
             self.pubs["theta_sigma"].publish(Float64MultiArray(data=theta.tolist()))
+
+    def finish(self) -> None:
+        """The last step's diagnostics go out before the run ends."""
+        self._publish_later()
+        super().finish()
 
     def report(self) -> dict:
         return {"steps": self.step or 0, "rejected": dict(self.guard.rejected),

@@ -101,6 +101,35 @@ def test_supervisor_equals_the_in_process_supervisor_whatever_the_arrival_order(
     assert report["steps"] == 30 and report["foreign"] == {"y": 2, "u": 0} and report["rejected"] == {}
 
 
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_in_real_time_the_diagnostics_of_a_step_wait_for_its_u_and_its_beta_does_not(ros, mode):
+    """β(k) goes out at once. In real time the diagnostics(k) and θσ(k) wait for u(k), off the loop's critical
+    path, except at the first step (they place the process's commands); in lock-step they go with β(k)."""
+    ros(f"mode:={mode}")
+    config = load_config(CONFIG)
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    history = make_plant(config, [config.theta], [config.case], [config.seed]).past_outputs[0].tolist()
+    peers = Peers()
+    supervisor = SupervisorNode()
+    nodes = [supervisor, *peers.nodes]
+    assert spin_until(nodes, lambda: _matched(peers, supervisor))
+    peers.history.publish(Float64MultiArray(data=history))
+    counts = lambda: tuple(len(peers.got[t]) for t in ("beta", "diagnostics", "theta_sigma"))  # noqa: E731
+    peers.y.publish(Float64(data=float(ref.y[0][0])))
+    assert spin_until(nodes, lambda: counts() == (1, 1, 1))  # step 0: everything at once
+    peers.u.publish(Float64(data=float(ref.u[0][0])))
+    for k in (1, 2):
+        peers.y.publish(Float64(data=float(ref.y[0][k])))
+        assert spin_until(nodes, lambda: counts()[0] == k + 1)
+        spin_until(nodes, lambda: False, timeout=0.3)  # anything else on its way arrives
+        assert counts() == ((k + 1, k, k) if mode == "realtime" else (k + 1,) * 3)
+        peers.u.publish(Float64(data=float(ref.u[0][k])))
+        assert spin_until(nodes, lambda: counts() == (k + 1,) * 3)
+    np.testing.assert_array_equal(np.array(peers.got["diagnostics"])[:, 0], [0, 1, 2])
+    np.testing.assert_allclose(peers.got["theta_sigma"], ref.theta_sigma[0][:3], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(peers.got["beta"]), ref.beta[0][:3], rtol=0, atol=1e-9)
+
+
 def test_a_restarted_supervisor_resumes_when_its_first_u_is_of_a_later_step_than_its_first_y(ros):
     """Its y and u subscriptions match at different moments: here it gets y from step 2 on, u from step 3 on."""
     from multiamc_core.schemes import build_supervisor

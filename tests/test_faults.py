@@ -49,7 +49,6 @@ def test_bad_values_are_rejected_counted_and_held(workspace, default_config_path
 
 
 
-@pytest.mark.timing
 def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(workspace, default_config_path,
                                                                               tmp_path):
     config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=20.0)

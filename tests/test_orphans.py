@@ -38,7 +38,6 @@ def _wait(condition, timeout):
     return condition()
 
 
-@pytest.mark.timing
 @pytest.mark.parametrize("mode, when", [("realtime", "loop"), ("lockstep", "loop"), ("realtime", "start-up")])
 def test_sigkill_of_the_orchestrator_leaves_no_node_running(workspace, tmp_path, mode, when):
     out = tmp_path / "run"

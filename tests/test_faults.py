@@ -1,4 +1,5 @@
 """Faults and bad input in a running graph: rejection, node deaths, start-up failures, isolation."""
+import fcntl
 import json
 import os
 import signal
@@ -16,6 +17,7 @@ from domains import INSTALL, ROOT, next_domain_id, signal_when
 from multiamc_core.schemes import build_supervisor
 from multiamc_core.simulation import simulate
 from multiamc_bringup.graph import Graph, GraphError
+from multiamc_bringup.shared_memory import graphs_lock_path
 
 
 
@@ -49,6 +51,7 @@ def test_bad_values_are_rejected_counted_and_held(workspace, default_config_path
 
 
 
+@pytest.mark.alone
 def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(workspace, default_config_path,
                                                                               tmp_path):
     config, graph = _graph(default_config_path, tmp_path, mode="realtime", duration=20.0)
@@ -85,8 +88,17 @@ def test_supervisor_killed_in_realtime_is_restarted_and_the_loop_stays_closed(wo
     np.testing.assert_allclose([recorded[k] for k in range(t, 200)], expected, rtol=0, atol=1e-12)
     run = read_bag(tmp_path / "bag", complete=False)  # the bag holds both sides of the gap
     assert len(run.y) == 200 and np.isnan(run.theta_sigma[gap[0]]) and np.isfinite(run.theta_sigma[-1])
+    # alone on the machine, the start and each restart ran fastdds shm clean, and the lock is free again
+    cleans = (tmp_path / "logs" / "shm_clean.log").read_text().splitlines()
+    assert len(cleans) == 1 + len(result.restarts) and all("zombie ports cleaned" in c for c in cleans), cleans
+    fd = os.open(graphs_lock_path(), os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(fd)
 
 
+@pytest.mark.alone
 def test_a_restarted_supervisor_that_does_not_resume_is_restarted_again(workspace, default_config_path, tmp_path,
                                                                          capsys):
     """The successor of a killed supervisor is frozen (SIGSTOP) as soon as it exists: it never sends anything, so

@@ -34,7 +34,7 @@ from multiamc_bag.signals import Interrupts
 
 from .claim import GraphClaim, GraphInUse
 from .node_table import EXECUTABLES, clock_topic, ros_arguments
-from .shared_memory import clean_stale_files
+from .shared_memory import GraphsLock
 
 STOP_GRACE_S = 5.0  # for each rung of SIGINT → SIGTERM → SIGKILL
 EXIT_WAIT_S = 3.0  # for the supervisor and controller to end by themselves after the last step
@@ -207,6 +207,7 @@ class Graph:
             raise GraphError(str(exc)) from None
         self.env["ROS_DOMAIN_ID"] = str(self.domain_id)
         self.claim: GraphClaim | None = None
+        self.shm_lock = GraphsLock()
         self.reports: dict[str, dict] = {name: {} for name in NODES}  # the nodes' reports, once they have ended
         self.bag_state = "no bag (the run stopped before it was opened)" if record else "no bag recorded"
         self.record = record
@@ -293,9 +294,10 @@ class Graph:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
     def _clean_shared_memory(self) -> None:
-        """Remove dead processes' Fast DDS shared-memory files; what was done goes to logs/shm_clean.log."""
+        """Remove dead processes' Fast DDS shared-memory files unless another graph runs on this machine, and
+        hold the machine's :class:`.shared_memory.GraphsLock` shared; what was done goes to logs/shm_clean.log."""
         with open(self.out / "logs" / "shm_clean.log", "a") as log:
-            print(clean_stale_files(self.env), file=log)
+            print(self.shm_lock.clean(self.env), file=log)
 
     def log_tail(self, name: str, lines: int = 5) -> str:
         """The last lines a node printed."""
@@ -330,6 +332,7 @@ class Graph:
         try:
             return self._run(timeout_s)
         finally:
+            self.shm_lock.release()
             self.claim.release()
 
     def _run(self, timeout_s: float | None) -> GraphResult:

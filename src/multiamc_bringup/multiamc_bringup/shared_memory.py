@@ -7,15 +7,27 @@ up, and a node started next to a pile of them (a supervisor restarted after a ki
 seen not to match its peers. Fast DDS ships the cure, ``fastdds shm clean``: it removes a
 file only if its lock is not held, i.e. its owner is dead, so running nodes are safe.
 This module finds that tool beside the rclpy in use and runs it.
+
+Not quite safe: a participant being created has made its files but not yet locked
+them for a moment, and the tool removes them then; the participant keeps listening on a
+file that no writer opens any more (it stays matched and receives nothing). So the tool
+runs only under :class:`GraphsLock` held exclusively: every running graph of this
+machine holds it shared, and a graph that starts beside another one leaves the stale
+files alone.
 """
 from __future__ import annotations
 
+import fcntl
+import os
 import shutil
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 CLEAN_TIMEOUT_S = 10.0
+SHARED_WAIT_S = CLEAN_TIMEOUT_S + 5.0
 
 
 def fastdds_tool(path: str | None = None) -> Path | None:
@@ -44,3 +56,76 @@ def clean_stale_files(env: dict[str, str]) -> str:
         return f"fastdds shm clean: did not run ({exc})"
     text = " ".join((done.stdout + done.stderr).split())
     return text if done.returncode == 0 else f"fastdds shm clean: exit status {done.returncode}: {text}"
+
+
+def graphs_lock_path() -> Path:
+    """The machine-wide lock file: in /dev/shm beside the files it guards (else the temporary folder)."""
+    shm = Path("/dev/shm")
+    return (shm if shm.is_dir() else Path(tempfile.gettempdir())) / "multiamc-graphs.lock"
+
+
+class GraphsLock:
+    """Held shared by a running graph's orchestrator from before its first participant to its end; held
+    exclusively only while ``fastdds shm clean`` runs, so the tool never runs beside another graph's start.
+
+    :meth:`clean` cleans if no other graph runs (else says so and leaves the files), then holds the lock
+    shared; call it again to clean later in the run (a restarted node). :meth:`hold` only holds it shared.
+    :meth:`release`, or the process's end, lets go.
+    """
+
+    def __init__(self, path: Path | None = None):
+        self.path = path or graphs_lock_path()
+        self._fd: int | None = None
+
+    def clean(self, env: dict[str, str]) -> str:
+        """Run ``fastdds shm clean`` if this is the only graph of the machine, then hold the lock shared;
+        returns what was done (never raises)."""
+        problem = self._open()
+        if problem:
+            return f"fastdds shm clean: not run, {problem}; stale shared-memory files are left"
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            report = "fastdds shm clean: not run, another graph runs on this machine; stale shared-memory files are left"
+        else:
+            report = clean_stale_files(env)
+        return report + self._hold_shared()
+
+    def hold(self) -> str:
+        """Hold the lock shared, so that nobody cleans meanwhile; '' or what went wrong (never raises)."""
+        return self._open() or self._hold_shared().lstrip("; ")
+
+    def _open(self) -> str:
+        """Open the lock file once; '' or why it cannot be."""
+        if self._fd is None:
+            try:
+                self._fd = _open_lock(self.path)
+            except OSError as exc:
+                return f"the lock {self.path} cannot be opened ({exc.strerror})"
+        return ""
+
+    def _hold_shared(self) -> str:
+        """Take the lock shared (waiting while another graph cleans, at most SHARED_WAIT_S); '' or what went wrong."""
+        deadline = time.monotonic() + SHARED_WAIT_S
+        while True:
+            try:
+                fcntl.flock(self._fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                return ""
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    return f"; the lock {self.path} stayed held exclusively for {SHARED_WAIT_S:g} s: going on without it"
+                time.sleep(0.05)
+
+    def release(self) -> None:
+        """Let go of the lock. Idempotent."""
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)
+
+
+def _open_lock(path: Path) -> int:
+    """The lock file's descriptor, created for every user; read-only where another user created it."""
+    try:
+        return os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except PermissionError:
+        return os.open(path, os.O_RDONLY)

@@ -1,12 +1,16 @@
-"""Stale Fast DDS shared-memory files: the dead owner's are removed, a live owner's are kept."""
+"""Stale Fast DDS shared-memory files: the dead owner's are removed, a live owner's are kept, and the tool runs
+only while no other graph of the machine runs."""
 import fcntl
 import os
 import secrets
+import threading
+import time
 from pathlib import Path
 
 import pytest
 
-from multiamc_bringup.shared_memory import clean_stale_files, fastdds_tool
+import multiamc_bringup.shared_memory as shared_memory
+from multiamc_bringup.shared_memory import GraphsLock, clean_stale_files, fastdds_tool
 
 SHM = Path("/dev/shm")
 
@@ -24,6 +28,7 @@ def fake_segment(locked: bool):
     return name, lock, handle
 
 
+@pytest.mark.alone  # the real tool cleans the machine's /dev/shm: no graph may be starting beside it
 @pytest.mark.skipif(not SHM.is_dir(), reason="no /dev/shm on this system")
 def test_files_of_a_dead_owner_go_and_a_live_owners_stay():
     assert fastdds_tool(os.environ.get("PATH")) is not None, "the rclpy wheels ship tools/fastdds/fastdds.py"
@@ -41,6 +46,78 @@ def test_files_of_a_dead_owner_go_and_a_live_owners_stay():
 
 
 def test_without_the_tool_it_says_so_and_does_not_raise(monkeypatch):
-    import multiamc_bringup.shared_memory as shared_memory
     monkeypatch.setattr(shared_memory, "fastdds_tool", lambda path: None)
     assert "not found" in clean_stale_files({"PATH": ""})
+
+
+@pytest.fixture
+def tool_calls(monkeypatch):
+    """The tool replaced by a recorder of its calls (these tests are about the lock, not the tool)."""
+    calls = []
+    monkeypatch.setattr(shared_memory, "clean_stale_files", lambda env: calls.append(env) or "cleaned")
+    return calls
+
+
+def other_holder(path: Path, how: int) -> int:
+    """Another process's hold of the lock (a descriptor of its own; flock locks belong to the descriptor)."""
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    fcntl.flock(fd, how | fcntl.LOCK_NB)
+    return fd
+
+
+def can_take(path: Path, how: int) -> bool:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, how | fcntl.LOCK_NB)
+        return True
+    except BlockingIOError:
+        return False
+    finally:
+        os.close(fd)
+
+
+def test_alone_on_the_machine_it_cleans_then_holds_the_lock_shared(tmp_path, tool_calls):
+    lock = GraphsLock(tmp_path / "graphs.lock")
+    assert lock.clean({"A": "1"}) == "cleaned" and tool_calls == [{"A": "1"}]
+    assert can_take(lock.path, fcntl.LOCK_SH) and not can_take(lock.path, fcntl.LOCK_EX)  # another graph may start
+    assert lock.clean({}) == "cleaned" and len(tool_calls) == 2  # again (a restart), from the shared hold
+    assert not can_take(lock.path, fcntl.LOCK_EX)
+    lock.release()
+    lock.release()
+    assert can_take(lock.path, fcntl.LOCK_EX)
+
+
+def test_beside_another_running_graph_it_leaves_the_files_alone(tmp_path, tool_calls):
+    path = tmp_path / "graphs.lock"
+    running = other_holder(path, fcntl.LOCK_SH)
+    lock = GraphsLock(path)
+    report = lock.clean({})
+    assert tool_calls == [] and "another graph runs on this machine" in report and "left" in report, report
+    os.close(running)  # the other graph ends: this one still holds the lock
+    assert not can_take(path, fcntl.LOCK_EX)
+    lock.release()
+
+
+def test_a_graph_that_starts_while_another_cleans_waits_for_the_end_of_the_clean(tmp_path, tool_calls):
+    path = tmp_path / "graphs.lock"
+    cleaning = other_holder(path, fcntl.LOCK_EX)
+    threading.Timer(0.5, os.close, (cleaning,)).start()
+    started = time.monotonic()
+    report = GraphsLock(path).clean({})
+    assert time.monotonic() - started >= 0.45, "it created its participants while the other graph cleaned"
+    assert tool_calls == [] and "another graph runs" in report and "going on without it" not in report
+
+
+def test_a_lock_held_exclusively_too_long_is_given_up_with_a_message(tmp_path, tool_calls, monkeypatch):
+    monkeypatch.setattr(shared_memory, "SHARED_WAIT_S", 0.2)
+    path = tmp_path / "graphs.lock"
+    stuck = other_holder(path, fcntl.LOCK_EX)
+    try:
+        assert "stayed held exclusively" in GraphsLock(path).hold()
+    finally:
+        os.close(stuck)
+
+
+def test_a_lock_that_cannot_be_opened_leaves_the_files_and_says_why(tmp_path, tool_calls):
+    report = GraphsLock(tmp_path / "no such folder" / "graphs.lock").clean({})
+    assert tool_calls == [] and "cannot be opened" in report and "left" in report, report

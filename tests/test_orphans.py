@@ -38,6 +38,7 @@ def _wait(condition, timeout):
     return condition()
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("mode, when", [("realtime", "loop"), ("lockstep", "loop"), ("realtime", "start-up")])
 def test_sigkill_of_the_orchestrator_leaves_no_node_running(workspace, tmp_path, mode, when):
     out = tmp_path / "run"

@@ -302,6 +302,7 @@ def test_ctrl_c_to_the_whole_process_group_leaves_no_traceback(workspace, tmp_pa
     _logs_are_clean(run)
 
 
+@pytest.mark.alone  # the nodes must reach their main within the stop ladder's 2 × 5 s
 @pytest.mark.parametrize("to_group", [False, True], ids=["orchestrator", "process-group"])
 def test_ctrl_c_while_the_nodes_import_their_modules_leaves_no_traceback(workspace, tmp_path, to_group):
     """The signal comes as soon as the three node processes exist, long before their handlers are in: they

@@ -7,6 +7,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 from multiamc_graph.node import TEARDOWN_S
 
 HANGING_TEARDOWN = textwrap.dedent("""
@@ -28,6 +30,7 @@ HANGING_TEARDOWN = textwrap.dedent("""
 """)
 
 
+@pytest.mark.alone
 def test_a_teardown_that_hangs_holding_the_gil_is_ended_after_the_report(tmp_path):
     report = tmp_path / "report.json"
     started = time.monotonic()

@@ -114,6 +114,7 @@ def test_lockstep_plant_applies_each_u_before_the_next_step(ros):
     assert report["latency_count"] == 30 and 0 < report["latency_ms"]["p50"] <= report["latency_ms"]["max"]
 
 
+@pytest.mark.alone
 def test_realtime_plant_holds_a_late_u_and_counts_one_deadline_miss(ros):
     ros("scenario.duration:=1.0", "mode:=realtime")
     config = load_config(CONFIG, {"scenario.duration": 1.0})

@@ -5,6 +5,10 @@ import os
 import sys
 from pathlib import Path
 
+import _venv
+
+_venv.use_project_python()  # a script started with a python3 without the project's packages runs again with .venv's
+
 # The per-step matrices are tiny: BLAS threads only add overhead. Must precede numpy.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 

@@ -32,6 +32,8 @@ A bag whose recorder was killed (no metadata.yaml) is first rebuilt with
 from __future__ import annotations
 
 if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    import _venv
+    _venv.use_project_python()  # ./scripts/x.py started with a python3 without the project's packages
     from multiamc_bag.signals import exit_on_signals
     exit_on_signals("analyze_bag.py")
 

@@ -16,6 +16,8 @@ better than absolute times do.
 from __future__ import annotations
 
 if __name__ == "__main__":
+    import _venv
+    _venv.use_project_python()  # ./scripts/x.py started with a python3 without the project's packages
     from multiamc_bag.signals import exit_on_signals
     exit_on_signals("profile_graph.py")
 

@@ -13,6 +13,8 @@ not recoverable (one line says why), 2 bad usage (no such BAG, an --out that
 exists or cannot be written), 130/143 on Ctrl-C/SIGTERM.
 """
 if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 130/143, one line, no traceback
+    import _venv
+    _venv.use_project_python()  # ./scripts/x.py started with a python3 without the project's packages
     from multiamc_bag.signals import exit_on_signals
     exit_on_signals("recover_bag.py")
 

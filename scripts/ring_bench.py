@@ -29,7 +29,11 @@ SingleThreadedExecutor's: it returns after one callback or after t.
 """
 from __future__ import annotations
 
-import argparse
+import _venv  # first of all: rclpy comes from the project's virtualenv
+
+_venv.use_project_python()
+
+import argparse  # noqa: E402
 import json
 import math
 import os

@@ -17,6 +17,8 @@ interrupted.
 from __future__ import annotations
 
 if __name__ == "__main__":  # first of all, before the slow imports: signals stop the run cleanly
+    import _venv
+    _venv.use_project_python()  # ./scripts/x.py started with a python3 without the project's packages
     from multiamc_bag.signals import Interrupts
     INTERRUPTS = Interrupts("run_graph.py").install()
 

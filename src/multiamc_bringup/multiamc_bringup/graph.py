@@ -39,6 +39,7 @@ from .shared_memory import GraphsLock
 STOP_GRACE_S = 5.0  # for each rung of SIGINT → SIGTERM → SIGKILL
 EXIT_WAIT_S = 3.0  # for the supervisor and controller to end by themselves after the last step
 BATCH_S = 0.005  # lock-step: the recorder's pause when nothing is waiting (see Graph._spin)
+REALTIME_BATCH_S = 0.02  # real time: the same
 MAX_RESTARTS = 3  # restarts of a dead supervisor in one real-time run
 RESUME_WAIT_S = 10.0  # a restarted supervisor with no diagnostics this long (plus its history's steps) is restarted
 PLANTS = ("own", "external")  # the project's plant node, or any node that follows the plant contract
@@ -449,24 +450,23 @@ class Graph:
     def _spin(self, executor, seconds: float) -> None:
         """Deliver samples to the recorder for about ``seconds``; a failed bag write ends the run.
 
-        Lock-step: the recorder takes what has come, then sleeps BATCH_S, so that each wait set it builds
-        finds several topics ready (one wait per sample was the recorder's largest cost, results/profile.md);
-        it is outside the loop, and nothing in lock-step reads its arrival times. Real-time: every sample is
-        taken as it comes (its arrival time is the external plant's timing report).
+        The recorder takes what has come, then sleeps (BATCH_S in lock-step, REALTIME_BATCH_S in real time)
+        when nothing was waiting: one wait per sample was the recorder's largest cost in lock-step, and in real
+        time a recorder that woke at each sample competed for the cores with the loop's hops (results/profile.md).
+        It is outside the loop, and the arrival times it keeps (the external plant's timing report) are the
+        middleware's reception times (:func:`.recorder.arrival_time`), whenever the sample is taken.
         """
         end = time.monotonic() + seconds
         recording = self.recorder.recording
+        pause = BATCH_S if self.mode == "lockstep" else REALTIME_BATCH_S
         while (left := end - time.monotonic()) > 0:
             # a signal during a callback is raised once spin_once has returned, never through the executor's
             # C++ (the EventsExecutor logs an exception that crosses it, with its traceback)
             with self.interrupts.protected():
-                if self.mode == "lockstep":
-                    taken = recording.received
-                    executor.spin_once(timeout_sec=0)
-                    if recording.received == taken:
-                        time.sleep(min(BATCH_S, left))
-                else:
-                    executor.spin_once(timeout_sec=left)
+                taken = recording.received
+                executor.spin_once(timeout_sec=0)
+                if recording.received == taken:
+                    time.sleep(min(pause, left))
             error = self.recorder.write_error
             if error is not None:
                 raise GraphError(f"writing the bag failed at step {self.recorder.recording.count('y')} "

@@ -54,9 +54,10 @@ class Recording:
         self.keep = keep
         self.foreign: Counter = Counter()
         self.first_y_at: float | None = None
-        self.y_arrivals: list[float] = []  # perf_counter() when each of the first `keep` recorded y came
+        # perf_counter() times when the middleware received the samples (arrival_time), not when they were taken
+        self.y_arrivals: list[float] = []  # each of the first `keep` recorded y
         self.u_arrivals: list[float] = []  # ... and each u
-        self.last_at: dict[str, float] = {}  # topic -> perf_counter() of its last recorded sample
+        self.last_at: dict[str, float] = {}  # topic -> its last recorded sample
         self.received = 0  # samples taken from the middleware, recorded or not
 
     def count(self, topic: str) -> int:
@@ -88,6 +89,16 @@ def _plain(type_name: str, data: bytes):
         return tuple(msg.data.tolist())
     return msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
 
+
+def arrival_time(info) -> float:
+    """``time.perf_counter()`` at which the middleware received a sample: now, less the age of its
+    ``received_timestamp`` (system clock, ns). So a sample taken late (the recorder takes them in batches) keeps
+    its true arrival. Now, where the middleware gave no time stamp or one in the future (a clock step)."""
+    now = time.perf_counter()
+    received = info.get("received_timestamp", 0) if isinstance(info, dict) else 0
+    if not received:
+        return now
+    return now - max(0, time.time_ns() - received) * 1e-9
 
 class Recorder(Node):
     """Records one run of the graph.
@@ -153,14 +164,13 @@ class Recorder(Node):
             self._subscribe(topic)
         self.held = []
 
-    def _store(self, topic: str, k: int, data: bytes) -> None:
+    def _store(self, topic: str, k: int, data: bytes, arrived: float) -> None:
         if self.steps is not None and k >= self.steps:
             return
-        now = time.perf_counter()
-        self.recording.last_at[topic] = now
+        self.recording.last_at[topic] = arrived
         arrivals = {"y": self.recording.y_arrivals, "u": self.recording.u_arrivals}.get(topic)
         if arrivals is not None and len(arrivals) < self.recording.keep:  # bounded, like the kept samples
-            arrivals.append(now)
+            arrivals.append(arrived)
         self.recording.add(topic, k, data)
         self._write(topic, k, data)
         if topic == "theta_sigma" and self.theta_star is not None:
@@ -186,8 +196,9 @@ class Recorder(Node):
 
     def _take(self, topic: str, data: bytes, info) -> None:
         self.recording.received += 1
+        arrived = arrival_time(info)
         if topic == "y" and self.recording.first_y_at is None:
-            self.recording.first_y_at = time.perf_counter()
+            self.recording.first_y_at = arrived
         if topic in self.by_sequence:
             k = self.by_sequence[topic].step(info)
             placed = [] if k is None else [(k, data)]
@@ -201,7 +212,7 @@ class Recorder(Node):
             placed = [(k, data)]
             for command, placement in self.commands.items():
                 for step, command_data in placement.on_diagnostics(info, k):
-                    self._store(command, step, command_data)
+                    self._store(command, step, command_data, arrived)
         elif topic == "/clock":
             clock = _decode(data, CLOCK).clock
             k = self.clock.step(info, clock.sec * 1_000_000_000 + clock.nanosec)
@@ -211,7 +222,7 @@ class Recorder(Node):
         else:  # y_history
             placed = [(0, data)]
         for k, d in placed:
-            self._store(topic, k, d)
+            self._store(topic, k, d, arrived)
 
     def _note_stranger(self, topic: str) -> None:
         """Count a sample from outside the graph; name the topic's publishers the first time."""

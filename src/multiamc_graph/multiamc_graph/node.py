@@ -229,13 +229,18 @@ def middleware_defaults(env=os.environ) -> None:
 
 
 def exit_with_parent() -> None:
-    """If an orchestrator started this process, die with it (Linux parent-death signal)."""
+    """If an orchestrator started this process, die with it (Linux parent-death signal).
+
+    The signal is SIGKILL, not SIGTERM: a dead orchestrator reads no report, and a node's own stop path can be
+    held up in the middleware (a lock-step supervisor and controller once took 1.9 s to reach theirs after their
+    orchestrator was killed), whereas the kernel ends the process at once. The next graph's start cleans the
+    shared-memory files it leaves."""
     parent = os.environ.get(PARENT_ENV)
     if not parent or not sys.platform.startswith("linux"):
         return
-    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if os.getppid() != int(parent):  # the orchestrator died before prctl
-        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGKILL)
 
 
 def params_files(argv) -> list[str]:

@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""Soak benchmark: a long real-time run with recording; deadline misses, latency, node memory.
+"""Soak benchmark: a long real-time run with recording; deadline misses, latency, memory.
 
-Samples each node's resident memory (VmRSS) every few seconds and reports its
-growth from the end of the first minute to the end of the run. Writes
-results/soak.md. Not a test: it takes as long as --minutes says.
+Samples the resident memory (VmRSS) of each node and of this process (the
+orchestrator, which records) every few seconds and reports its growth from the
+end of the first minute to the end of the run. Writes results/soak.md. Not a
+test: it takes as long as --minutes says.
 """
 from __future__ import annotations
 
 import argparse
 import datetime
+import os
 import shlex
 import sys
 import tempfile
@@ -18,6 +20,8 @@ from pathlib import Path
 
 import _cli
 from bench import machine
+
+ORCHESTRATOR = "orchestrator and recorder (this process)"
 
 
 def rss_mb(pid: int) -> float | None:
@@ -48,8 +52,10 @@ def main(argv=None) -> int:
     def sample():
         start = time.monotonic()
         while not done.wait(args.interval):
-            for name, proc in list(graph.procs.items()):
-                mb = rss_mb(proc.pid)
+            pids = {name: proc.pid for name, proc in list(graph.procs.items())}
+            pids[ORCHESTRATOR] = os.getpid()
+            for name, pid in pids.items():
+                mb = rss_mb(pid)
                 if mb is not None:
                     samples.setdefault(name, []).append((time.monotonic() - start, mb))
 
@@ -66,7 +72,7 @@ def main(argv=None) -> int:
              f"Real-time run of {rep['steps']} steps at Ts = {config.sample_time:g} s with recording: "
              f"**{rep['deadline_misses']} deadline misses**, y→u latency p50 / p99 / max = "
              f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms; node failures: {result.failures or 'none'}.", "",
-             "| node | RSS after 1 min (MB) | RSS at the end (MB) | growth (MB) |", "|---|---|---|---|"]
+             "| process | RSS after 1 min (MB) | RSS at the end (MB) | growth (MB) |", "|---|---|---|---|"]
     for name, points in samples.items():
         after_minute = next((mb for t, mb in points if t >= 60), points[0][1])
         end = points[-1][1]

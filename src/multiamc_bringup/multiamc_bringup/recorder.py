@@ -100,6 +100,7 @@ def arrival_time(info) -> float:
         return now
     return now - max(0, time.time_ns() - received) * 1e-9
 
+
 class Recorder(Node):
     """Records one run of the graph.
 

@@ -41,6 +41,10 @@ def summary(folder: Path) -> dict:
 
 # Once the graph in namespace NS runs (it has seen 20 y), publishes COUNT /clock samples of its own on NS/clock
 # and as many on the global /clock, then waits.
+#: Graph C's steps (Ts = 0.1 s): enough that the stranger, which starts publishing once C's y has come 20 times
+#: and its new publishers have matched, sends all 40 before C's lock-step run ends (300 steps, about 1 s, lost
+#: that race now and then)
+C_STEPS = 800
 CLOCK_STRANGER = textwrap.dedent("""
     import sys
     import rclpy
@@ -87,7 +91,8 @@ def three_graphs(tmp_path_factory, workspace):
         time.sleep(0.1)
     b = subprocess.run(RUN_GRAPH + ["--duration", "40", "--seed", "5", "--out", str(outs["B"])], env=env,
                        capture_output=True, text=True, timeout=120)
-    c = subprocess.Popen(RUN_GRAPH + ["--duration", "30", "--namespace", "/other", "--out", str(outs["C"])],
+    c = subprocess.Popen(RUN_GRAPH + ["--duration", str(C_STEPS / 10), "--namespace", "/other",
+                                      "--out", str(outs["C"])],
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     (root / "stranger.py").write_text(CLOCK_STRANGER)
     stranger = subprocess.Popen(["bash", "-c", f'source "{INSTALL}/setup.bash" && exec "$0" "$@"', sys.executable,
@@ -135,7 +140,7 @@ def test_an_out_folder_with_hash_colon_quotes_and_accents_holds_every_output(thr
 def test_two_lockstep_graphs_in_different_namespaces_of_one_domain_coexist(three_graphs):
     rc, first_line, err = three_graphs["c"]
     s = summary(three_graphs["outs"]["C"])
-    assert s["namespace"] == "/other" and s["steps_completed"] == s["steps"] == 300 and s["error"] is None
+    assert s["namespace"] == "/other" and s["steps_completed"] == s["steps"] == C_STEPS and s["error"] is None
     # neither graph saw the other's /clock, nor the global one; the stranger's on C's own is set aside, counted
     assert s["foreign"] == {"recorder": {"/clock": 40}}
     assert summary(three_graphs["outs"]["A"])["foreign"] == {}
@@ -147,7 +152,7 @@ def test_two_lockstep_graphs_in_different_namespaces_of_one_domain_coexist(three
 def test_a_strangers_clock_samples_leave_the_bag_whole(three_graphs):
     from multiamc_bag import read_bag
     run = read_bag(three_graphs["outs"]["C"] / "bag")  # complete: every step's /clock is the plant's
-    assert (run.clock == [k * 100_000_000 for k in range(300)]).all()
+    assert (run.clock == [k * 100_000_000 for k in range(C_STEPS)]).all()
 
 
 def test_the_claim_goes_with_the_graph(three_graphs):
@@ -357,7 +362,7 @@ def test_setting_use_sim_time_on_a_running_node_is_refused_saying_why(workspace,
 def test_a_long_recording_keeps_counts_not_samples():
     from multiamc_bringup.recorder import Recording
     from multiamc_graph.topics import graph_topics
-    rec = Recording(graph_topics("multi-amc", "lockstep"), keep=3)
+    rec = Recording(graph_topics("multi-amc", "lockstep"), 0.1, keep=3)
     for k in range(10):
         rec.add("y", k, b"x")
     assert rec.count("y") == 10 and len(rec.data["y"]) == 3

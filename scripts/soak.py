@@ -39,9 +39,11 @@ def main(argv=None) -> int:
     parser.add_argument("--config", default=str(_cli.DEFAULT_CONFIG))
     parser.add_argument("--minutes", type=float, default=10.0, help="run length (default 10)")
     parser.add_argument("--interval", type=float, default=5.0, help="seconds between memory samples (default 5)")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="a configuration override, e.g. sample_time:=0.01 (repeatable)")
     parser.add_argument("--out", default=str(_cli.ROOT / "results" / "soak.md"))
     args = parser.parse_args(argv)
-    overrides = {"scenario.duration": args.minutes * 60}
+    overrides = {**_cli.param_overrides(args.param), "scenario.duration": args.minutes * 60}
     config = _cli.load_config_or_exit(args.config, overrides)
     from multiamc_bringup.graph import Graph
     graph = Graph(config, overrides, "realtime", "/soak", Path(tempfile.mkdtemp(prefix="multiamc-soak-")),
@@ -77,7 +79,10 @@ def main(argv=None) -> int:
         after_minute = next((mb for t, mb in points if t >= 60), points[0][1])
         end = points[-1][1]
         lines.append(f"| {name} | {after_minute:.1f} | {end:.1f} | {end - after_minute:+.1f} |")
-    lines += ["", "Goal: 0 misses, and no growth beyond a few MB per node."]
+    from multiamc_bringup.recorder import KEEP_SAMPLES
+    lines += ["", f"Goal: 0 misses, and no growth beyond a few MB per process. The orchestrator keeps the first "
+              f"{KEEP_SAMPLES:,} samples of each topic in memory as well as in the bag (for a caller that inspects a "
+              f"short run in-process), then only counts them."]
     text = "\n".join(lines)
     Path(args.out).write_text(text + "\n")
     print(text)

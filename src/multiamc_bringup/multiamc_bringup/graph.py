@@ -47,7 +47,6 @@ SILENCE_STEPS = 10  # an external real-time plant silent for this many Ts (at le
 SILENCE_S = 3.0  # not less: on a loaded machine a plant or this process may be descheduled for a second
 LOCKSTEP_SILENCE_S = 10.0  # ... a lock-step one silent this long (the own plant's step_timeout)
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # the graph API's name for a node not discovered yet
-LATE_FACTOR = 1.5  # a y that comes more than this many Ts after the previous one is late (real-time)
 
 
 class GraphError(RuntimeError):
@@ -397,20 +396,10 @@ class Graph:
         the intervals between y samples, the late ones, and y(k) → u(k) (the supervisor and controller)."""
         if self.plant != "external":
             return {"source": "own"}
-        import numpy as np
-
-        def percentiles(seconds) -> dict:
-            ms = np.asarray(seconds) * 1e3
-            return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
-                    "max": float(ms.max())} if ms.size else {}
-        recording = self.recorder.recording if self.recorder is not None else None
-        y = recording.y_arrivals if recording else []
-        u = recording.u_arrivals if recording else []
-        gaps = np.diff(y)
-        late = int(np.sum(gaps > LATE_FACTOR * self.config.sample_time)) if self.mode == "realtime" else None
-        answer = np.array(u[:len(y)]) - np.array(y[:len(u)])
-        return {"source": "external", "node": self.plant_node, "y_interval_ms": percentiles(gaps), "late_y": late,
-                "y_to_u_ms": percentiles(answer)}
+        from .recorder import ArrivalTiming
+        timing = self.recorder.recording.timing if self.recorder is not None else ArrivalTiming(self.config.sample_time)
+        return {"source": "external", "node": self.plant_node, "y_interval_ms": timing.intervals.summary(),
+                "late_y": timing.late if self.mode == "realtime" else None, "y_to_u_ms": timing.answers.summary()}
 
     def _close_bag(self, reports: dict) -> None:
         """Store the outcome and finish the bag; if the disk refuses, leave what reached it for recover_bag."""

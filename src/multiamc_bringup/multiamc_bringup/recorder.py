@@ -27,6 +27,7 @@ from rclpy.node import Node
 
 from multiamc_bag.writer import THETA_STAR_TOPIC, TYPESTORE, encode_array
 from multiamc_graph.executors import MessageAndInfo
+from multiamc_graph.latency import LatencyStats
 from multiamc_graph.steps import ClockSteps, CommandSteps, SequenceSteps
 from multiamc_graph.strangers import node_names
 from multiamc_graph.topics import CLOCK, FLOAT64, FLOAT64_ARRAY, graph_topics, message_class, quiet_events, recorder_qos
@@ -38,15 +39,46 @@ HISTORY = "y_history"
 _decode = TYPESTORE.deserialize_cdr
 
 
-#: Samples per topic that a Recording keeps in memory (the bag holds them all).
-KEEP_SAMPLES = 100_000
+#: Samples per topic that a Recording keeps in memory (the bag holds them all): a short run's, for a caller that
+#: inspects it in-process; about 5 MB for the graph's topics.
+KEEP_SAMPLES = 5_000
+LATE_FACTOR = 1.5  # a y that comes more than this many Ts after the previous one is late (real time)
+PENDING_STEPS = 1_000  # steps whose y waits for its u in ArrivalTiming (older ones are dropped: u never came)
+
+
+class ArrivalTiming:
+    """The timing of y and u as the recorder receives them, in bounded memory (an external plant's report): the
+    intervals between y samples, how many came more than LATE_FACTOR·Ts after the previous one, and the time from
+    y(k) to u(k) (the supervisor's and controller's answer), as :class:`multiamc_graph.latency.LatencyStats`."""
+
+    def __init__(self, sample_time: float):
+        self.intervals, self.answers = LatencyStats(), LatencyStats()
+        self.late = 0
+        self._late_s = LATE_FACTOR * sample_time
+        self._last_y: float | None = None
+        self._y_at: dict[int, float] = {}  # step -> arrival of its y, until its u comes
+
+    def y(self, k: int, at: float) -> None:
+        if self._last_y is not None:
+            gap = at - self._last_y
+            self.intervals.add(gap)
+            self.late += gap > self._late_s
+        self._last_y = at
+        self._y_at[k] = at
+        while len(self._y_at) > PENDING_STEPS:
+            del self._y_at[next(iter(self._y_at))]
+
+    def u(self, k: int, at: float) -> None:
+        came = self._y_at.pop(k, None)
+        if came is not None:
+            self.answers.add(max(0.0, at - came))
 
 
 class Recording:
     """Counts of the samples received per topic; the first KEEP_SAMPLES of each, serialized, with their steps
     (decoded on demand: ``values``)."""
 
-    def __init__(self, topics: list, keep: int = KEEP_SAMPLES):
+    def __init__(self, topics: list, sample_time: float, keep: int = KEEP_SAMPLES):
         self.types = {t.name: t.type for t in topics}
         self.data: dict[str, list[bytes]] = {name: [] for name in self.types}
         self.steps: dict[str, list[int]] = {name: [] for name in self.types}
@@ -54,9 +86,8 @@ class Recording:
         self.keep = keep
         self.foreign: Counter = Counter()
         self.first_y_at: float | None = None
-        # perf_counter() times when the middleware received the samples (arrival_time), not when they were taken
-        self.y_arrivals: list[float] = []  # each of the first `keep` recorded y
-        self.u_arrivals: list[float] = []  # ... and each u
+        # times (perf_counter) when the middleware received the samples (arrival_time), not when they were taken
+        self.timing = ArrivalTiming(sample_time)
         self.last_at: dict[str, float] = {}  # topic -> its last recorded sample
         self.received = 0  # samples taken from the middleware, recorded or not
 
@@ -137,7 +168,7 @@ class Recorder(Node):
                  hold_history: bool = False):
         super().__init__("recorder", namespace=namespace, context=context, start_parameter_services=False)
         topics = graph_topics(scheme, mode)
-        self.recording = Recording(topics)
+        self.recording = Recording(topics, sample_time)
         self.bag = bag
         self.protected = protected
         self.steps = steps
@@ -169,9 +200,10 @@ class Recorder(Node):
         if self.steps is not None and k >= self.steps:
             return
         self.recording.last_at[topic] = arrived
-        arrivals = {"y": self.recording.y_arrivals, "u": self.recording.u_arrivals}.get(topic)
-        if arrivals is not None and len(arrivals) < self.recording.keep:  # bounded, like the kept samples
-            arrivals.append(arrived)
+        if topic == "y":
+            self.recording.timing.y(k, arrived)
+        elif topic == "u":
+            self.recording.timing.u(k, arrived)
         self.recording.add(topic, k, data)
         self._write(topic, k, data)
         if topic == "theta_sigma" and self.theta_star is not None:

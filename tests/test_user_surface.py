@@ -172,10 +172,10 @@ def test_analyze_bag_json_on_a_full_disk_is_one_line_and_the_metrics_were_printe
 
 def test_analyze_bag_on_a_run_shorter_than_50_s_says_what_its_rms_covers(three_graphs):
     done = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"),
-                           str(three_graphs["outs"]["C"] / "bag"), "--no-figures"], capture_output=True, text=True,
-                          timeout=120)
+                           str(three_graphs["outs"]["A"] / "bag"), "--no-figures"], capture_output=True, text=True,
+                          timeout=120)  # graph A: 400 steps of 0.1 s
     assert done.returncode == 0, done.stderr
-    assert re.search(r"\n  RMS of y - y_m over all 30 s +: \d", done.stdout) and "first 50 s" not in done.stdout
+    assert re.search(r"\n  RMS of y - y_m over all 40 s +: \d", done.stdout) and "first 50 s" not in done.stdout
 
 
 def test_recover_bag_skips_a_corrupt_chunk_and_says_which_steps_and_topics_were_lost(three_graphs, tmp_path):

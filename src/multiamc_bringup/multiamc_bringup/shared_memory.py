@@ -89,11 +89,12 @@ class GraphsLock:
             report = "fastdds shm clean: not run, another graph runs on this machine; stale shared-memory files are left"
         else:
             report = clean_stale_files(env)
-        return report + self._hold_shared()
+        problem = self._hold_shared()
+        return f"{report}; {problem}" if problem else report
 
     def hold(self) -> str:
         """Hold the lock shared, so that nobody cleans meanwhile; '' or what went wrong (never raises)."""
-        return self._open() or self._hold_shared().lstrip("; ")
+        return self._open() or self._hold_shared()
 
     def _open(self) -> str:
         """Open the lock file once; '' or why it cannot be."""
@@ -113,7 +114,7 @@ class GraphsLock:
                 return ""
             except BlockingIOError:
                 if time.monotonic() > deadline:
-                    return f"; the lock {self.path} stayed held exclusively for {SHARED_WAIT_S:g} s: going on without it"
+                    return f"the lock {self.path} stayed held exclusively for {SHARED_WAIT_S:g} s: going on without it"
                 time.sleep(0.05)
 
     def release(self) -> None:

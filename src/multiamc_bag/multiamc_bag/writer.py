@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
 
 from multiamc_graph.topics import CLOCK, FLOAT64, FLOAT64_ARRAY, TOPICS
 
+from .message_types import TYPESTORE
 from .storage import SCENARIO_FILE, SCENARIO_KEY, BagStorage, offered_qos, scenario_json, write_atomically
 
 #: The scenario's true θ* (p values), written by the recorder beside each θσ so that a plot of the bag (or the
@@ -30,7 +30,6 @@ THETA_STAR_TOPIC = "theta_star"
 #: Relative topic name (or absolute, for /clock) -> message type: the graph's topic table and θ*.
 TOPIC_TYPES = {**{name: topic.type for name, topic in TOPICS.items()}, THETA_STAR_TOPIC: FLOAT64_ARRAY}
 HISTORY_TOPIC = "y_history"
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 _Float64 = TYPESTORE.types[FLOAT64]
 _Float64Array = TYPESTORE.types[FLOAT64_ARRAY]

@@ -18,7 +18,8 @@ Besides the graph's topics it carries ``NS/theta_star`` (the scenario's true
 """
 from __future__ import annotations
 
-from multiamc_bag.writer import THETA_STAR_TOPIC, TOPIC_TYPES, TYPESTORE, full_topic, sample_time_ns
+from multiamc_bag.message_types import TYPESTORE
+from multiamc_bag.writer import THETA_STAR_TOPIC, TOPIC_TYPES, full_topic, sample_time_ns
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765

@@ -25,7 +25,8 @@ from functools import partial
 
 from rclpy.node import Node
 
-from multiamc_bag.writer import THETA_STAR_TOPIC, TYPESTORE, encode_array
+from multiamc_bag.message_types import TYPESTORE
+from multiamc_bag.writer import THETA_STAR_TOPIC, encode_array
 from multiamc_graph.executors import MessageAndInfo
 from multiamc_graph.latency import LatencyStats
 from multiamc_graph.steps import ClockSteps, CommandSteps, SequenceSteps

@@ -26,6 +26,20 @@ def fail(message: str, code: int = 2):
     raise SystemExit(code)
 
 
+def exit_now(code: int):
+    """End the program with ``code`` at once, without the interpreter's teardown, once its work is all written
+    and closed: for run_graph.py, tearing down the modules and rclpy's and Fast DDS's libraries took 0.2 s of a
+    5 s command (results/profile.md). Logging and the standard streams are flushed first."""
+    import logging
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def require_output_file(path, flag: str) -> Path:
     """Check, before any work, that the output file ``path`` (from ``flag``) can be written; else exit 2.
 

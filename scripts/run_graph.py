@@ -318,4 +318,4 @@ def compare(args, overrides, out: Path, interrupts, live=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(interrupts=INTERRUPTS))
+    _cli.exit_now(main(interrupts=INTERRUPTS))  # the bag, the summary and the nodes are done by now

@@ -65,7 +65,7 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
         "bag": str(graph.bag_path), "interrupted": graph.interrupts.interrupted,
         "steps_completed": graph.steps_completed(),
         "deadline_misses": report.get("deadline_misses"), "latency_ms": report.get("latency_ms"),
-        "steps_per_s": report.get("steps_per_s"), "plant": graph.plant,
+        "steps_per_s": report.get("steps_per_s"), "plant": graph.plant, "node_start": graph.start_methods(),
     }
     for key in ("rms", "convergence_s", "switches", "final_sigma", "final_theta_sigma", "diverged"):
         summary[key] = None if metrics is None else metrics.get(key)
@@ -140,12 +140,7 @@ def print_summary(config, summary: dict, out: Path) -> None:
 def run_one(config, overrides, args, out: Path, interrupts, live=None) -> dict:
     """Run the graph once into ``out``; print and return its summary (metrics from the bag)."""
     from multiamc_bag import BagError, read_bag, run_metrics
-    try:
-        from multiamc_bringup.graph import Graph, GraphError  # loads rclpy
-    except ImportError:  # a signal inside rclpy's C extension comes out as its 'not present on the system'
-        if interrupts.interrupted:
-            raise Interrupted(interrupts.signum) from None
-        raise
+    from multiamc_bringup.graph import Graph, GraphError  # rclpy loads in Graph.run, after its nodes are forked
     try:
         graph = Graph(config, overrides, args.mode, args.namespace, out, INSTALL, args.domain_id,
                       interrupts=interrupts, plant=args.plant, plant_timeout=args.plant_timeout, live=live)

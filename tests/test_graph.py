@@ -45,6 +45,29 @@ def test_lockstep_graph_equals_the_in_process_simulation(workspace, default_conf
     assert result.plant_report["deadline_misses"] == 0
 
 
+def test_run_graph_forks_its_nodes_and_the_run_equals_the_in_process_simulation(workspace, default_config_path,
+                                                                               tmp_path):
+    """run_graph.py runs one thread and has not loaded rclpy when it starts its nodes, so it forks them
+    (multiamc_bringup.launcher); the run is still the in-process one."""
+    import json
+    import subprocess
+    import sys
+    from multiamc_bag import read_bag
+    run = tmp_path / "run"
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--scheme", "amc", "--theta", "0.5",
+                           "--case", "noisy", "--seed", "3", "--duration", "30", "--no-figures", "--out", str(run),
+                           "--domain-id", str(next_domain_id())], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert json.loads((run / "summary.json").read_text())["node_start"] == {
+        "supervisor": "fork", "controller": "fork", "plant": "fork"}
+    config = load_config(default_config_path, {"scenario.duration": 30.0})
+    ref = simulate(config, "amc", [0.5], ["noisy"], [3])
+    bag = read_bag(run / "bag")
+    for topic in ("y", "u", "theta_sigma", "beta"):
+        np.testing.assert_allclose(getattr(bag, topic), getattr(ref, topic)[0], rtol=0, atol=1e-9, err_msg=topic)
+    np.testing.assert_array_equal(bag.sigma, ref.sigma[0])
+
+
 def test_the_single_threaded_executor_gives_the_same_run(workspace, default_config_path, tmp_path):
     """executor:=single (rclpy's SingleThreadedExecutor instead of the default EventsExecutor) on every node."""
     single = {name: {"executor": "single"} for name in ("plant", "supervisor", "controller")}

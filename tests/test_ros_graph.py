@@ -116,7 +116,7 @@ OBSERVER = textwrap.dedent("""
 
 
 def _env(domain):
-    from multiamc_graph.node import middleware_defaults
+    from multiamc_graph.environment import middleware_defaults
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
     middleware_defaults(env)
     return env
@@ -306,7 +306,8 @@ def test_ctrl_c_to_the_whole_process_group_leaves_no_traceback(workspace, tmp_pa
 @pytest.mark.parametrize("to_group", [False, True], ids=["orchestrator", "process-group"])
 def test_ctrl_c_while_the_nodes_import_their_modules_leaves_no_traceback(workspace, tmp_path, to_group):
     """The signal comes as soon as the three node processes exist, long before their handlers are in: they
-    were started with SIGINT and SIGTERM blocked, and handle it once their main has begun."""
+    were started with SIGINT and SIGTERM blocked, and handle it once their main has begun (or, forked and not
+    yet released, exit without starting: multiamc_bringup.launcher)."""
     run = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "20",
                              "--no-figures", "--out", str(run), "--namespace", "/early",
@@ -322,8 +323,9 @@ def test_ctrl_c_while_the_nodes_import_their_modules_leaves_no_traceback(workspa
     _no_traceback(out + err, "run_graph.py")
     logs = {log.name: log.read_text() for log in (run / "logs").glob("*.log")}
     assert {"plant.log", "supervisor.log", "controller.log"} <= set(logs)
-    for name in ("plant", "supervisor", "controller"):
-        assert "stopped by SIGINT" in logs[f"{name}.log"], logs[f"{name}.log"]
+    for name in ("plant", "supervisor", "controller"):  # a forked node still waiting for its release never starts
+        log = logs[f"{name}.log"]
+        assert "stopped by SIGINT" in log or "stopped before it started" in log, log
     _logs_are_clean(run)
 
 

@@ -80,7 +80,7 @@ def two_hosts():
 def test_plant_on_one_host_the_rest_on_another_equals_the_in_process_run(workspace, tmp_path, two_hosts,
                                                                           transports):
     from multiamc_bringup.graph import workspace_environment
-    from multiamc_graph.node import middleware_defaults
+    from multiamc_graph.environment import middleware_defaults
     a, b, veth = two_hosts
     domain = next_domain_id()
     env = dict(workspace_environment(INSTALL), ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET", ROS_DOMAIN_ID=str(domain),

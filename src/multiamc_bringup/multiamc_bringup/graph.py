@@ -25,13 +25,14 @@ from pathlib import Path
 
 from multiamc_core.config import NODE_FIELDS
 from multiamc_core.family import point_value
-from multiamc_graph.environment import EnvironmentProblem, environment_domain_id
-from multiamc_graph.node import PARENT_ENV, STOP_SIGNALS, middleware_defaults
+from multiamc_graph.environment import (PARENT_ENV, STOP_SIGNALS, EnvironmentProblem, environment_domain_id,
+                                       middleware_defaults)
 from multiamc_graph.strangers import StrangerCheck, StrangerFound, node_names
 from multiamc_graph.topics import DEPTH, NODES, TOPICS, graph_topics
 
-from multiamc_bag.signals import Interrupts
+from multiamc_bag.signals import Interrupted, Interrupts
 
+from . import launcher
 from .claim import GraphClaim, GraphInUse
 from .node_table import EXECUTABLES, clock_topic, ros_arguments
 from .shared_memory import GraphsLock
@@ -229,7 +230,8 @@ class Graph:
         self.bag = None
         self.recorder = None
         self.stranger_check: StrangerCheck | None = None  # the orchestrator's, until it has passed
-        self.procs: dict[str, subprocess.Popen] = {}
+        self.procs: dict[str, subprocess.Popen] = {}  # or launcher.ForkedProcess
+        self.forks = False  # whether _start forks this process (multiamc_bringup.launcher): before rclpy loads
         self.logs: dict[str, Path] = {}
 
     # -- processes ----------------------------------------------------------------------------------
@@ -281,15 +283,17 @@ class Graph:
         return self.out / f"{name}_report.json"
 
     def _start(self, name: str, *extra: str) -> None:
-        """Start one node process, its output in logs/<name>[.<n>].log, with SIGINT and SIGTERM blocked until
-        its handlers are in (:class:`multiamc_graph.node._StopRequest`)."""
+        """Start one node process (:func:`.launcher.start`: forked where that equals a fresh start), its output
+        in logs/<name>[.<n>].log, with SIGINT and SIGTERM blocked until its handlers are in
+        (:class:`multiamc_graph.node._StopRequest`)."""
         count = sum(1 for r in self.restarts if r.startswith(f"node {name} "))
         self.logs[name] = self.out / "logs" / (f"{name}.log" if not count else f"{name}.{count}.log")
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)  # the node unblocks them in its main
         try:
-            with open(self.logs[name], "w") as log:
-                self.procs[name] = subprocess.Popen(self._command(name) + list(extra), stdout=log,
-                                                    stderr=subprocess.STDOUT, env=self.env)
+            self.procs[name] = launcher.start(self._command(name) + list(extra), self.env, self.logs[name],
+                                              fork=self.forks)
+        except OSError as exc:
+            raise GraphError(f"cannot start node {name} ({exc.filename or 'fork'}: {exc.strerror or exc})") from None
         finally:  # a signal that came meanwhile is delivered here, to this process's own handlers
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
@@ -336,12 +340,6 @@ class Graph:
             self.claim.release()
 
     def _run(self, timeout_s: float | None) -> GraphResult:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.signals import SignalHandlerOptions
-
-        from multiamc_graph.executors import make_executor
-        from .recorder import Recorder
         (self.out / "logs").mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
         steps = self.config.steps
@@ -351,12 +349,29 @@ class Graph:
             with self.interrupts.protected():
                 self.bag = self._open_bag()
         self._clean_shared_memory()
-        context = Context()
-        for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
-            os.environ[name] = self.env[name]
-        rclpy.init(context=context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        executor = None
+        # Nodes that can be forked (.launcher) are started before this process imports rclpy, which cannot be
+        # forked; nodes started afresh come after the recorder, so that its participant's discovery wait (the
+        # stranger check) runs while they start.
+        self.forks = bool(self.nodes) and launcher.can_fork(self._command(self.nodes[0]), self.env)
+        forks, context, executor = self.forks, None, None
         try:
+            for name in self.nodes if forks else ():
+                self._start(name)
+            try:
+                import rclpy
+                from rclpy.context import Context
+                from rclpy.signals import SignalHandlerOptions
+
+                from multiamc_graph.executors import make_executor
+                from .recorder import Recorder
+            except ImportError:  # a signal inside rclpy's C extension comes out as its 'not present on the system'
+                if self.interrupts.interrupted:
+                    raise Interrupted(self.interrupts.signum) from None
+                raise
+            for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
+                os.environ[name] = self.env[name]
+            context = Context()
+            rclpy.init(context=context, domain_id=self.domain_id, signal_handler_options=SignalHandlerOptions.NO)
             self.recorder = Recorder(self.namespace, self.config.scheme, self.mode, self.config.sample_time,
                                      self.bag, context, self.interrupts.protected, steps=steps,
                                      live=None if self.live is None else self.live.log, clock_topic=self.clock_topic,
@@ -367,10 +382,14 @@ class Graph:
                     self.recorder, self.namespace, self.config.scheme, self.mode,
                     lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic(),
                     own_first=True)
+            self.forks = False  # rclpy is loaded: a restart is started afresh
             executor = make_executor("events", context)
             executor.add_node(self.recorder)
             for name in self.nodes:
-                self._start(name)
+                if forks:  # they waited for the recorder's participant: it starts sooner, and with it the check
+                    launcher.release(self.procs[name])
+                else:
+                    self._start(name)
             self._wait_for_plant(executor, started + limit)
             self._drain(executor, steps)
             self._wait_for_exit(executor)
@@ -384,7 +403,8 @@ class Graph:
                     executor.shutdown()
                 if self.recorder is not None:
                     self.recorder.destroy_node()
-                rclpy.try_shutdown(context=context)
+                if context is not None:
+                    rclpy.try_shutdown(context=context)
         recording = self.recorder.recording
         wall = time.perf_counter() - started
         startup = (recording.first_y_at - started) if recording.first_y_at else None
@@ -412,6 +432,11 @@ class Graph:
             self.bag_state = (f"the bag could not be finished ({exc.filename or self.bag.file}: "
                               f"{exc.strerror or exc}); rebuild what reached the disk with "
                               f"scripts/recover_bag.py {self.bag_path}")
+
+    def start_methods(self) -> dict[str, str]:
+        """How each node's (last) process was started: 'fork' of this process or 'exec' of its command
+        (:mod:`.launcher`)."""
+        return {name: "fork" if isinstance(proc, launcher.ForkedProcess) else "exec" for name, proc in self.procs.items()}
 
     def steps_completed(self) -> int:
         """Steps whose u was recorded: the loop closed that far."""

@@ -14,7 +14,6 @@ import os
 import signal
 import sys
 import time
-from pathlib import Path
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -27,20 +26,16 @@ from multiamc_core.design import SingularDesignError
 
 from .executors import MessageAndInfo, make_executor
 from .guard import InputGuard
-from .environment import EnvironmentProblem, environment_domain_id
+from .environment import PARENT_ENV, STOP_SIGNALS, EnvironmentProblem, environment_domain_id, middleware_defaults
 from .parameters import UsageError, command_line_parameters, process_parameters, scenario_configuration, use_sim_time
 from .strangers import node_names
 from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_count
 
-#: Set by an orchestrator for the nodes it starts: the node exits when that process dies.
-PARENT_ENV = "MULTIAMC_PARENT_PID"
 _PR_SET_PDEATHSIG = 1
 LINGER_S = 0.2  # after the last step, before the node goes
 TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written (then SIGALRM ends the node)
 MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
-FASTDDS_PROFILE = Path(__file__).with_name("fastdds.xml")
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"  # rclpy's switch for ~/get_type_description
-STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 class RunFailure(RuntimeError):
@@ -220,12 +215,6 @@ class _StopRequest:
 
     def _handle(self, signum, frame):
         self.signal = signum
-
-
-def middleware_defaults(env=os.environ) -> None:
-    """Discovery on this host only and the project's Fast DDS profile, unless the environment says otherwise."""
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
 
 
 def exit_with_parent() -> None:

@@ -10,7 +10,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from .node import middleware_defaults
+from .environment import middleware_defaults
 
 DOMAIN_IDS = 230  # ROS_DOMAIN_IDs 1..230 (Fast DDS' ports stay in range up to 232)
 

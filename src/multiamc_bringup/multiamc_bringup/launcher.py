@@ -12,7 +12,8 @@ as a fresh process would. It forks only where the child is such a fresh process 
 - the node's interpreter is this one (the console script's ``#!`` line), started without options;
 - the environment's ``PYTHON*`` variables are this process's, but for ``PYTHONPATH`` (the child's module path
   becomes the one a fresh start would have: its working folder, ``PYTHONPATH``, then this interpreter's own),
-  ``PYTHONUNBUFFERED`` and ``PYTHONDONTWRITEBYTECODE`` (both set in the child).
+  ``PYTHONUNBUFFERED`` and ``PYTHONDONTWRITEBYTECODE`` (both set in the child);
+- setproctitle is installed: the child's command line (``ps``, ``pgrep -f``, ``/proc``) becomes the command's.
 
 The child then checks that every module imported so far is the file it would import under that path; if one
 is not, it replaces itself with the command (``execve``), as :class:`subprocess.Popen` would have started it.
@@ -141,7 +142,13 @@ def can_fork(command: list[str], env: dict[str, str]) -> bool:
     if any(getattr(sys.flags, name) for name in PLAIN_FLAGS) or sys._xoptions or sys.warnoptions:
         return False
     names = {n for n in set(os.environ) | set(env) if n.startswith("PYTHON") and n not in CHILD_SETS}
-    return all(os.environ.get(n) == env.get(n) for n in names)
+    if any(os.environ.get(n) != env.get(n) for n in names):
+        return False
+    try:  # the child's command line in ps, /proc and pgrep is its own, not a copy of this process's
+        import setproctitle  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def _threads() -> int:
@@ -202,6 +209,8 @@ def _child(command: list[str], env: dict[str, str], log_fd: int, gate: int) -> N
         path = _fresh_path(env)
         if not _same_modules(path):  # 0.06-0.09 s of CPU, after the release: the parent's participant goes first
             os.execve(command[0], command, env)
+        import setproctitle
+        setproctitle.setproctitle(" ".join(command))  # before os.environ changes: it reuses the environment's memory
         for signum in signal.valid_signals():  # a fresh interpreter's dispositions
             if signum in (signal.SIGKILL, signal.SIGSTOP):
                 continue

@@ -27,7 +27,8 @@ PROBE = textwrap.dedent('''
             "blocked": sorted(int(s) for s in blocked), "stdout_write_through": sys.stdout.write_through,
             "yaml": os.path.realpath(yaml.__file__), "rclpy": "rclpy" in sys.modules,
             "fds": sorted(int(fd) for fd in os.listdir("/proc/self/fd"))[:3],
-            "forked": getattr(json, "forked_marker", False)}))
+            "forked": getattr(json, "forked_marker", False),
+            "cmdline": open("/proc/self/cmdline", "rb").read().replace(b"\\0", b" ").decode().split()}))
         print("err line", file=sys.stderr)
         return 7
 
@@ -63,6 +64,7 @@ def test_a_forked_node_sees_what_a_fresh_start_of_its_command_sees(tmp_path):
                 "rclpy", "fds"):
         assert probe[key] == fresh_probe[key], (key, probe[key], fresh_probe[key])
     assert probe["argv"][1:] == fresh_probe["argv"][1:] == ["a", "--b"]
+    assert probe["cmdline"] == fresh_probe["cmdline"] == [sys.executable, "-m", "launcher_probe", "a", "--b"]
     assert Path(probe["argv"][0]).name == Path(fresh_probe["argv"][0]).name == "launcher_probe.py"
     assert probe["path_head"] == [str(tmp_path / "fork"), str(tmp_path / "fork" / "probe")]
     assert fresh_probe["path_head"] == [str(tmp_path / "exec"), str(tmp_path / "exec" / "probe")]

@@ -5,7 +5,8 @@ ament index of the sourced workspace, started with ``--ros-args
 --params-file`` (the scenario file, then the node's own file with the process
 parameters and the overrides), in the graph's namespace with ``/clock``
 remapped into it, with this process as its parent (a node exits when its
-parent dies). This process records every topic
+parent dies); where a fork of this process is the same as that start, it is
+forked instead (:mod:`.launcher`). This process records every topic
 (:class:`~multiamc_bringup.recorder.Recorder`) into a rosbag2 bag. One graph
 per namespace and ROS_DOMAIN_ID (:mod:`.claim`). With an external plant it
 starts only the supervisor and controller and waits for a plant node that

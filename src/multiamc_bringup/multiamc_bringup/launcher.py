@@ -31,6 +31,7 @@ import importlib.util
 import io
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -48,21 +49,25 @@ PLAIN_FLAGS = ("debug", "inspect", "interactive", "optimize", "verbose", "no_sit
 class ForkedProcess:
     """A child forked by :func:`start`, with the part of :class:`subprocess.Popen`'s interface a graph uses.
 
-    It waits, before it imports anything, until :meth:`release` (``gate``: the write end of a pipe it reads);
-    a signal sent before that, or this process's end, makes it exit 0 instead, having started nothing."""
+    It waits, before it imports anything, until :meth:`release` (``gate``: this end of a socket pair whose other
+    end it reads); a signal sent before that, or this process's end, makes it exit 0 instead, having started
+    nothing."""
 
-    def __init__(self, pid: int, args: list[str], gate: int):
+    def __init__(self, pid: int, args: list[str], gate: socket.socket):
         self.pid, self.args, self._gate = pid, args, gate
         self.returncode: int | None = None
 
     def release(self) -> None:
-        """Let the child go on."""
+        """Let the child go on (a child that died meanwhile is seen by :meth:`poll`; no SIGPIPE here)."""
         if self._gate is not None:
-            os.write(self._gate, b"g")
+            try:
+                self._gate.send(b"g", socket.MSG_NOSIGNAL)
+            except OSError:
+                pass
             self._close_gate()
 
     def _close_gate(self) -> None:
-        os.close(self._gate)
+        self._gate.close()
         self._gate = None
 
     def poll(self) -> int | None:
@@ -110,19 +115,19 @@ def start(command: list[str], env: dict[str, str], log: Path, fork: bool):
             return subprocess.Popen(command, stdout=sink, stderr=subprocess.STDOUT, env=env)
         for stream in (sys.stdout, sys.stderr):
             stream.flush()
-        gate_read, gate_write = os.pipe()
+        gate, childs_gate = socket.socketpair()
         gc.freeze()  # the child's collector never visits (so never copies, nor finalises) this process's objects
         try:
             pid = os.fork()
             if pid == 0:
-                _child(command, env, sink.fileno(), gate_read)  # never returns
+                _child(command, env, sink.fileno(), childs_gate.fileno())  # never returns
         except BaseException:
-            os.close(gate_write)
+            gate.close()
             raise
         finally:
             gc.unfreeze()
-            os.close(gate_read)
-    return ForkedProcess(pid, command, gate_write)
+            childs_gate.close()
+    return ForkedProcess(pid, command, gate)
 
 
 def release(process) -> None:
@@ -145,7 +150,7 @@ def can_fork(command: list[str], env: dict[str, str]) -> bool:
     if any(os.environ.get(n) != env.get(n) for n in names):
         return False
     try:  # the child's command line in ps, /proc and pgrep is its own, not a copy of this process's
-        import setproctitle  # noqa: F401
+        importlib.import_module("setproctitle")
     except ImportError:
         return False
     return True

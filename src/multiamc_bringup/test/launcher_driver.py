@@ -1,6 +1,6 @@
 """Test driver (run as a fresh process by test_launcher.py): start a probe module through the launcher.
 
-  launcher_driver.py fork|exec|abandon MODULE [ARG ...]   start MODULE, print {"code", "kind"}
+  launcher_driver.py fork|exec|abandon|dies-first MODULE [ARG ...]   start MODULE, print {"code", "kind"}
   launcher_driver.py conditions MODULE                   print can_fork under each condition
 
 Imports yaml and marks the json module first, so that a forked child carries both over. The probe's output is
@@ -50,6 +50,11 @@ proc = launcher.start(command, env, Path(os.environ["PROBE_LOG"]), fork=mode != 
 signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 if mode == "abandon":
     proc.send_signal(signal.SIGINT)
+elif mode == "dies-first":  # killed by someone else before its release: releasing it must not kill us (SIGPIPE)
+    os.kill(proc.pid, signal.SIGKILL)
+    while proc.poll() is None:
+        time.sleep(0.01)
+    launcher.release(proc)
 else:
     launcher.release(proc)
 print(json.dumps({"code": proc.wait(30), "kind": type(proc).__name__}), flush=True)

@@ -87,6 +87,11 @@ def test_a_forked_node_stopped_before_its_release_exits_0_having_started_nothing
     assert probe is None and "stopped before it started" in text
 
 
+def test_releasing_a_forked_node_that_died_meanwhile_does_not_end_the_orchestrator(tmp_path):
+    (result,), probe, _ = _drive(tmp_path / "run", "dies-first")  # the driver restores SIGPIPE's default action
+    assert result == {"code": -9, "kind": "ForkedProcess"} and probe is None
+
+
 def test_it_forks_only_a_plain_single_threaded_process_without_rclpy():
     done = subprocess.run([sys.executable, str(DRIVER), "conditions", "launcher_probe"], capture_output=True,
                           text=True, timeout=60)

@@ -4,6 +4,7 @@ Each case is named after what the user does. The graph runs are the slow part: o
 graphs at once (two in one namespace and domain, one in another namespace of that domain) and the cases that
 need a finished run use its outputs.
 """
+import io
 import json
 import os
 import re
@@ -182,16 +183,42 @@ def test_recover_bag_skips_a_corrupt_chunk_and_says_which_steps_and_topics_were_
     source = three_graphs["outs"]["A"] / "bag"
     bag = tmp_path / "bag"
     bag.mkdir()
-    data = bytearray((source / "bag.mcap").read_bytes())
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+    from mcap.writer import Writer
     from multiamc_bag.recover import salvage
-    whole = len(salvage(source / "bag.mcap").messages)
+    # Graph A's records in chunks of 4 KiB: the recorder ends a chunk each second, so how many its own bag has
+    # depends on how fast the run went (two, on a fast day)
+    with open(source / "bag.mcap", "rb") as f, open(bag / "bag.mcap", "wb") as out:
+        writer = Writer(out, chunk_size=4096)
+        writer.start(profile="ros2", library="test")
+        schemas, channels = {}, {}
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
+                                                               schemas[schema.id], channel.metadata)
+            writer.add_message(channels[channel.id], message.log_time, message.data, message.publish_time,
+                               message.sequence)
+        writer.finish()
+    data = bytearray((bag / "bag.mcap").read_bytes())
+    whole = len(salvage(bag / "bag.mcap").messages)
+    assert whole == len(salvage(source / "bag.mcap").messages)
     chunks, pos = [], 8  # the top-level records: opcode (1 byte), length (8), content; 0x06 is a chunk
     while pos + 9 <= len(data):
         if data[pos] == 0x06:
             chunks.append(pos)
         pos += 9 + int.from_bytes(data[pos + 1:pos + 9], "little")
     assert len(chunks) >= 3
-    at = chunks[len(chunks) // 3] + 100  # 64 flipped bytes inside the compressed records of a chunk a third in
+    bad = chunks[len(chunks) // 3]  # a chunk a third in
+    length = int.from_bytes(data[bad + 1:bad + 9], "little")
+    chunk = Chunk.read(ReadDataStream(io.BytesIO(bytes(data[bad + 9:bad + 9 + length]))))
+    lost = sum(isinstance(record, Message) for record in breakup_chunk(chunk))
+    assert 0 < lost < whole
+    at = bad + 100  # 64 flipped bytes inside its compressed records
     data[at:at + 64] = bytes(b ^ 0xFF for b in data[at:at + 64])
     (bag / "bag.mcap").write_bytes(bytes(data))
     (bag / "scenario.json").write_text((source / "scenario.json").read_text())
@@ -201,7 +228,7 @@ def test_recover_bag_skips_a_corrupt_chunk_and_says_which_steps_and_topics_were_
     assert "damaged part(s) of bag.mcap skipped" in done.stderr and "lost: steps " in done.stderr
     assert "/multiamc/y" in done.stderr.split("lost:")[1]
     recovered = int(done.stdout.split()[1])
-    assert whole * 0.5 < recovered < whole  # the chunks after the bad one are kept
+    assert recovered == whole - lost  # only the damaged chunk's messages are lost: the chunks after it are kept
     no_traceback(done.stderr)
 
 

@@ -301,8 +301,17 @@ class Graph:
     def _clean_shared_memory(self) -> None:
         """Remove dead processes' Fast DDS shared-memory files unless another graph runs on this machine, and
         hold the machine's :class:`.shared_memory.GraphsLock` shared; what was done goes to logs/shm_clean.log."""
-        with open(self.out / "logs" / "shm_clean.log", "a") as log:
-            print(self.shm_lock.clean(self.env), file=log)
+        self._start_cleaning_shared_memory()()
+
+    def _start_cleaning_shared_memory(self):
+        """:meth:`_clean_shared_memory` in two halves (:meth:`.shared_memory.GraphsLock.start_clean`): returns the
+        function that waits for the clean, which must come before this graph creates a participant."""
+        finish = self.shm_lock.start_clean(self.env)
+
+        def done() -> None:
+            with open(self.out / "logs" / "shm_clean.log", "a") as log:
+                print(finish(), file=log)
+        return done
 
     def log_tail(self, name: str, lines: int = 5) -> str:
         """The last lines a node printed."""
@@ -349,10 +358,10 @@ class Graph:
         if self.record:
             with self.interrupts.protected():
                 self.bag = self._open_bag()
-        self._clean_shared_memory()
+        cleaned = self._start_cleaning_shared_memory()  # while this process forks and imports, below
         # Nodes that can be forked (.launcher) are started before this process imports rclpy, which cannot be
-        # forked; nodes started afresh come after the recorder, so that its participant's discovery wait (the
-        # stranger check) runs while they start.
+        # forked; they wait for the recorder's participant. Nodes started afresh come after it, so that its
+        # participant's discovery wait (the stranger check) runs while they start.
         self.forks = bool(self.nodes) and launcher.can_fork(self._command(self.nodes[0]), self.env)
         forks, context, executor = self.forks, None, None
         try:
@@ -369,6 +378,7 @@ class Graph:
                 if self.interrupts.interrupted:
                     raise Interrupted(self.interrupts.signum) from None
                 raise
+            cleaned()  # before this graph's first participant
             for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
                 os.environ[name] = self.env[name]
             context = Context()

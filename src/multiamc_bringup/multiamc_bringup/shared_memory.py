@@ -25,6 +25,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Callable
 
 CLEAN_TIMEOUT_S = 10.0
 SHARED_WAIT_S = CLEAN_TIMEOUT_S + 5.0
@@ -44,18 +45,29 @@ def fastdds_tool(path: str | None = None) -> Path | None:
     return None
 
 
-def clean_stale_files(env: dict[str, str]) -> str:
-    """Run ``fastdds shm clean``; returns what it printed, or why it did not run (never raises)."""
+def start_stale_files_clean(env: dict[str, str]) -> Callable[[], str]:
+    """Start ``fastdds shm clean``; returns the function that waits for it and says what it printed, or why it
+    did not run (neither raises)."""
     tool = fastdds_tool(env.get("PATH"))
     if tool is None:
-        return "fastdds shm clean: the fastdds tool was not found; stale shared-memory files are left"
+        return lambda: "fastdds shm clean: the fastdds tool was not found; stale shared-memory files are left"
     try:
-        done = subprocess.run([sys.executable, str(tool), "shm", "clean"], env=env, capture_output=True, text=True,
-                              timeout=CLEAN_TIMEOUT_S)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        return f"fastdds shm clean: did not run ({exc})"
-    text = " ".join((done.stdout + done.stderr).split())
-    return text if done.returncode == 0 else f"fastdds shm clean: exit status {done.returncode}: {text}"
+        proc = subprocess.Popen([sys.executable, str(tool), "shm", "clean"], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+    except OSError as exc:
+        failed = f"fastdds shm clean: did not run ({exc})"
+        return lambda: failed
+
+    def finish() -> str:
+        try:
+            out, _ = proc.communicate(timeout=CLEAN_TIMEOUT_S)
+        except subprocess.TimeoutExpired as exc:
+            proc.kill()
+            proc.communicate()
+            return f"fastdds shm clean: did not run ({exc})"
+        text = " ".join(out.split())
+        return text if proc.returncode == 0 else f"fastdds shm clean: exit status {proc.returncode}: {text}"
+    return finish
 
 
 def graphs_lock_path() -> Path:
@@ -80,17 +92,28 @@ class GraphsLock:
     def clean(self, env: dict[str, str]) -> str:
         """Run ``fastdds shm clean`` if this is the only graph of the machine, then hold the lock shared;
         returns what was done (never raises)."""
+        return self.start_clean(env)()
+
+    def start_clean(self, env: dict[str, str]) -> Callable[[], str]:
+        """:meth:`clean` in two halves: start the tool (if this is the only graph), and return the function that
+        waits for it, then holds the lock shared and says what was done. Between the two this process may work
+        on, but create no participant (neither raises)."""
         problem = self._open()
         if problem:
-            return f"fastdds shm clean: not run, {problem}; stale shared-memory files are left"
+            return lambda: f"fastdds shm clean: not run, {problem}; stale shared-memory files are left"
         try:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            report = "fastdds shm clean: not run, another graph runs on this machine; stale shared-memory files are left"
+            def report() -> str:
+                return "fastdds shm clean: not run, another graph runs on this machine; stale shared-memory files are left"
         else:
-            report = clean_stale_files(env)
-        problem = self._hold_shared()
-        return f"{report}; {problem}" if problem else report
+            report = start_stale_files_clean(env)
+
+        def finish() -> str:
+            done = report()
+            problem = self._hold_shared()
+            return f"{done}; {problem}" if problem else done
+        return finish
 
     def hold(self) -> str:
         """Hold the lock shared, so that nobody cleans meanwhile; '' or what went wrong (never raises)."""

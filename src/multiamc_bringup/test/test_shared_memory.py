@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 import multiamc_bringup.shared_memory as shared_memory
-from multiamc_bringup.shared_memory import GraphsLock, clean_stale_files, fastdds_tool
+from multiamc_bringup.shared_memory import GraphsLock, fastdds_tool, start_stale_files_clean
 
 SHM = Path("/dev/shm")
 
@@ -35,7 +35,7 @@ def test_files_of_a_dead_owner_go_and_a_live_owners_stay():
     dead_segment, dead_lock, _ = fake_segment(locked=False)
     live_segment, live_lock, handle = fake_segment(locked=True)
     try:
-        report = clean_stale_files(dict(os.environ))
+        report = start_stale_files_clean(dict(os.environ))()
         assert "zombie segments cleaned" in report, report
         assert not dead_segment.exists() and not dead_lock.exists()
         assert live_segment.exists() and live_lock.exists()
@@ -47,14 +47,14 @@ def test_files_of_a_dead_owner_go_and_a_live_owners_stay():
 
 def test_without_the_tool_it_says_so_and_does_not_raise(monkeypatch):
     monkeypatch.setattr(shared_memory, "fastdds_tool", lambda path: None)
-    assert "not found" in clean_stale_files({"PATH": ""})
+    assert "not found" in start_stale_files_clean({"PATH": ""})()
 
 
 @pytest.fixture
 def tool_calls(monkeypatch):
     """The tool replaced by a recorder of its calls (these tests are about the lock, not the tool)."""
     calls = []
-    monkeypatch.setattr(shared_memory, "clean_stale_files", lambda env: calls.append(env) or "cleaned")
+    monkeypatch.setattr(shared_memory, "start_stale_files_clean", lambda env: calls.append(env) or (lambda: "cleaned"))
     return calls
 
 
@@ -121,3 +121,22 @@ def test_a_lock_held_exclusively_too_long_is_given_up_with_a_message(tmp_path, t
 def test_a_lock_that_cannot_be_opened_leaves_the_files_and_says_why(tmp_path, tool_calls):
     report = GraphsLock(tmp_path / "no such folder" / "graphs.lock").clean({})
     assert tool_calls == [] and "cannot be opened" in report and "left" in report, report
+
+
+def test_the_clean_runs_while_the_graph_goes_on_and_holds_the_lock_exclusively_until_it_is_waited_for(
+        tmp_path, monkeypatch):
+    """GraphsLock.start_clean returns while the tool still runs (the graph forks and imports meanwhile); until
+    its other half has waited for the tool no other graph may start (the lock stays exclusive)."""
+    go = tmp_path / "go"
+    tool = tmp_path / "fastdds.py"  # a stand-in for the tool that ends only once the test lets it
+    tool.write_text("import pathlib, sys, time\n"
+                    f"while not pathlib.Path({str(go)!r}).exists():\n    time.sleep(0.01)\n"
+                    "print('cleaned', sys.argv[1:])\n")
+    monkeypatch.setattr(shared_memory, "fastdds_tool", lambda path: tool)
+    lock = GraphsLock(tmp_path / "graphs.lock")
+    finish = lock.start_clean(dict(os.environ))  # returns although the tool waits for the test
+    assert not can_take(lock.path, fcntl.LOCK_SH)
+    go.touch()
+    assert finish() == "cleaned ['shm', 'clean']"
+    assert can_take(lock.path, fcntl.LOCK_SH) and not can_take(lock.path, fcntl.LOCK_EX)
+    lock.release()

@@ -21,6 +21,8 @@ if __name__ == "__main__":  # first of all, before the slow imports: signals sto
     _venv.use_project_python()  # ./scripts/x.py started with a python3 without the project's packages
     from multiamc_bag.signals import Interrupts
     INTERRUPTS = Interrupts("run_graph.py").install()
+    from multiamc_bringup import workspace  # its environment is read while this process imports numpy and rclpy
+    workspace.start_reading(_venv.ROOT / "ros2_ws" / "install")
 
 import json
 import math

@@ -33,7 +33,7 @@ from multiamc_graph.topics import DEPTH, NODES, TOPICS, graph_topics
 
 from multiamc_bag.signals import Interrupted, Interrupts
 
-from . import launcher
+from . import launcher, workspace
 from .claim import GraphClaim, GraphInUse
 from .node_table import EXECUTABLES, clock_topic, ros_arguments
 from .shared_memory import GraphsLock
@@ -56,12 +56,12 @@ class GraphError(RuntimeError):
 
 
 def workspace_environment(install: Path) -> dict[str, str]:
-    """The environment after ``source install/setup.bash`` (what ``ros2 run`` needs)."""
-    setup = Path(install) / "setup.bash"
-    if not setup.exists():
-        raise GraphError(f"{setup} not found: build the workspace first (./scripts/build)")
-    dump = subprocess.run(["bash", "-c", f'source "{setup}" && env -0'], capture_output=True, check=True).stdout
-    return dict(item.split("=", 1) for item in dump.decode().split("\0") if "=" in item)
+    """The environment after ``source install/setup.bash`` (what ``ros2 run`` needs); read in the background
+    since the command's first lines where it called :func:`.workspace.start_reading`."""
+    try:
+        return workspace.environment(install)
+    except FileNotFoundError as exc:
+        raise GraphError(str(exc)) from None
 
 
 def find_executable(package: str, executable: str, env: dict[str, str]) -> Path:

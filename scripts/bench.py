@@ -190,20 +190,41 @@ def bench_cpu(config_path, repeats: int) -> list[str]:
     return lines
 
 
+def _gone_after(pid: int, start: float, limit_s: float = 120.0) -> float | None:
+    """Seconds from ``start`` until process ``pid`` (not a child of this one) has ended; None after ``limit_s``."""
+    end = time.perf_counter() + limit_s
+    while time.perf_counter() < end:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            return time.perf_counter() - start
+        if state == "Z":
+            return time.perf_counter() - start
+        time.sleep(0.02)
+    return None
+
+
 def bench_command(repeats: int) -> list[str]:
     """The whole `run_graph.py --duration 10` command (100 steps, bag, summary; the figures come after it returns),
-    wall time."""
-    lines = ["## The whole command", "", "| run | `run_graph.py --duration 10` wall | its start-up to the first step |",
-             "|---|---|---|"]
+    wall time; and when its figures were on disk. Each run starts once the one before has drawn its figures
+    (their process, matplotlib's import and drawing, would otherwise share the cores with the next run)."""
+    import json
+    import re
+    lines = ["## The whole command", "",
+             "| run | `run_graph.py --duration 10` wall | its start-up to the first step | its figures drawn, from its start |",
+             "|---|---|---|---|"]
     for i in range(repeats):
         out = Path(tempfile.mkdtemp(prefix="multiamc-bench-")) / "run"
         start = time.perf_counter()
-        subprocess.run([sys.executable, str(_cli.ROOT / "scripts" / "run_graph.py"), "--duration", "10", "--out",
-                        str(out), "--domain-id", str(140 + i)], check=True, capture_output=True)
+        done = subprocess.run([sys.executable, str(_cli.ROOT / "scripts" / "run_graph.py"), "--duration", "10",
+                               "--out", str(out), "--domain-id", str(140 + i)], check=True, capture_output=True,
+                              text=True)
         wall = time.perf_counter() - start
-        import json
         startup = json.loads((out / "summary.json").read_text())["startup_s"]
-        lines.append(f"| {i + 1} | {wall:.2f} s | {startup:.2f} s |")
+        found = re.search(r"in the background, pid (\d+)", done.stdout)
+        drawn = _gone_after(int(found.group(1)), start) if found else None
+        lines.append(f"| {i + 1} | {wall:.2f} s | {startup:.2f} s | "
+                     f"{'not drawn' if drawn is None else f'{drawn:.2f} s'} |")
     lines += ["", "Goals: the whole command ≤ 3 s; start-up ≤ 1.5 s.", ""]
     return lines
 

@@ -233,6 +233,7 @@ class Graph:
         self.stranger_check: StrangerCheck | None = None  # the orchestrator's, until it has passed
         self.procs: dict[str, subprocess.Popen] = {}  # or launcher.ForkedProcess
         self.forks = False  # whether _start forks this process (multiamc_bringup.launcher): before rclpy loads
+        self.cleaning = None  # the second half of the start's shared-memory clean, until it has run
         self.logs: dict[str, Path] = {}
 
     # -- processes ----------------------------------------------------------------------------------
@@ -303,6 +304,12 @@ class Graph:
         hold the machine's :class:`.shared_memory.GraphsLock` shared; what was done goes to logs/shm_clean.log."""
         self._start_cleaning_shared_memory()()
 
+    def _finish_cleaning(self) -> None:
+        """Wait for the clean that :meth:`_run` started, once."""
+        cleaning, self.cleaning = self.cleaning, None
+        if cleaning is not None:
+            cleaning()
+
     def _start_cleaning_shared_memory(self):
         """:meth:`_clean_shared_memory` in two halves (:meth:`.shared_memory.GraphsLock.start_clean`): returns the
         function that waits for the clean, which must come before this graph creates a participant."""
@@ -358,7 +365,7 @@ class Graph:
         if self.record:
             with self.interrupts.protected():
                 self.bag = self._open_bag()
-        cleaned = self._start_cleaning_shared_memory()  # while this process forks and imports, below
+        self.cleaning = self._start_cleaning_shared_memory()  # while this process forks and imports, below
         # Nodes that can be forked (.launcher) are started before this process imports rclpy, which cannot be
         # forked; they wait for the recorder's participant. Nodes started afresh come after it, so that its
         # participant's discovery wait (the stranger check) runs while they start.
@@ -378,7 +385,7 @@ class Graph:
                 if self.interrupts.interrupted:
                     raise Interrupted(self.interrupts.signum) from None
                 raise
-            cleaned()  # before this graph's first participant
+            self._finish_cleaning()  # before this graph's first participant
             for name in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "FASTRTPS_DEFAULT_PROFILES_FILE"):  # the recorder's too
                 os.environ[name] = self.env[name]
             context = Context()
@@ -406,6 +413,7 @@ class Graph:
             self._wait_for_exit(executor)
         finally:
             with self.interrupts.protected():
+                self._finish_cleaning()  # the tool ends before the lock is let go (Graph.run)
                 codes = self.stop()
                 self.reports = reports = self._reports()
                 if self.bag is not None:

@@ -51,9 +51,9 @@ def start_stale_files_clean(env: dict[str, str]) -> Callable[[], str]:
     tool = fastdds_tool(env.get("PATH"))
     if tool is None:
         return lambda: "fastdds shm clean: the fastdds tool was not found; stale shared-memory files are left"
-    try:
+    try:  # in a session of its own: a Ctrl-C to the terminal's process group does not cut it (the run waits for it)
         proc = subprocess.Popen([sys.executable, str(tool), "shm", "clean"], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True)
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
     except OSError as exc:
         failed = f"fastdds shm clean: did not run ({exc})"
         return lambda: failed

@@ -125,18 +125,20 @@ def test_a_lock_that_cannot_be_opened_leaves_the_files_and_says_why(tmp_path, to
 
 def test_the_clean_runs_while_the_graph_goes_on_and_holds_the_lock_exclusively_until_it_is_waited_for(
         tmp_path, monkeypatch):
-    """GraphsLock.start_clean returns while the tool still runs (the graph forks and imports meanwhile); until
-    its other half has waited for the tool no other graph may start (the lock stays exclusive)."""
+    """GraphsLock.start_clean returns while the tool still runs (the graph forks and imports meanwhile), in a
+    session of its own; until its other half has waited for the tool no other graph may start (the lock stays
+    exclusive)."""
     go = tmp_path / "go"
     tool = tmp_path / "fastdds.py"  # a stand-in for the tool that ends only once the test lets it
     tool.write_text("import pathlib, sys, time\n"
                     f"while not pathlib.Path({str(go)!r}).exists():\n    time.sleep(0.01)\n"
-                    "print('cleaned', sys.argv[1:])\n")
+                    "import os\n"
+                    "print('cleaned', sys.argv[1:], 'own session' if os.getsid(0) == os.getpid() else '')\n")
     monkeypatch.setattr(shared_memory, "fastdds_tool", lambda path: tool)
     lock = GraphsLock(tmp_path / "graphs.lock")
     finish = lock.start_clean(dict(os.environ))  # returns although the tool waits for the test
     assert not can_take(lock.path, fcntl.LOCK_SH)
     go.touch()
-    assert finish() == "cleaned ['shm', 'clean']"
+    assert finish() == "cleaned ['shm', 'clean'] own session"  # a Ctrl-C to the terminal's group does not cut it
     assert can_take(lock.path, fcntl.LOCK_SH) and not can_take(lock.path, fcntl.LOCK_EX)
     lock.release()

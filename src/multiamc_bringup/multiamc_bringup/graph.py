@@ -232,7 +232,6 @@ class Graph:
         self.recorder = None
         self.stranger_check: StrangerCheck | None = None  # the orchestrator's, until it has passed
         self.procs: dict[str, subprocess.Popen] = {}  # or launcher.ForkedProcess
-        self.forks = False  # whether _start forks this process (multiamc_bringup.launcher): before rclpy loads
         self.cleaning = None  # the second half of the start's shared-memory clean, until it has run
         self.logs: dict[str, Path] = {}
 
@@ -292,8 +291,9 @@ class Graph:
         self.logs[name] = self.out / "logs" / (f"{name}.log" if not count else f"{name}.{count}.log")
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)  # the node unblocks them in its main
         try:
-            self.procs[name] = launcher.start(self._command(name) + list(extra), self.env, self.logs[name],
-                                              fork=self.forks)
+            command = self._command(name) + list(extra)  # forked only before rclpy loads: not a restart in a run
+            self.procs[name] = launcher.start(command, self.env, self.logs[name],
+                                              fork=launcher.can_fork(command, self.env))
         except OSError as exc:
             raise GraphError(f"cannot start node {name} ({exc.filename or 'fork'}: {exc.strerror or exc})") from None
         finally:  # a signal that came meanwhile is delivered here, to this process's own handlers
@@ -302,23 +302,21 @@ class Graph:
     def _clean_shared_memory(self) -> None:
         """Remove dead processes' Fast DDS shared-memory files unless another graph runs on this machine, and
         hold the machine's :class:`.shared_memory.GraphsLock` shared; what was done goes to logs/shm_clean.log."""
-        self._start_cleaning_shared_memory()()
+        self._start_cleaning_shared_memory()
+        self._finish_cleaning()
+
+    def _start_cleaning_shared_memory(self) -> None:
+        """The first half of :meth:`_clean_shared_memory`: the tool runs in the background
+        (:meth:`.shared_memory.GraphsLock.start_clean`) until :meth:`_finish_cleaning`, which must come before this
+        graph creates a participant."""
+        self.cleaning = self.shm_lock.start_clean(self.env)
 
     def _finish_cleaning(self) -> None:
-        """Wait for the clean that :meth:`_run` started, once."""
-        cleaning, self.cleaning = self.cleaning, None
-        if cleaning is not None:
-            cleaning()
-
-    def _start_cleaning_shared_memory(self):
-        """:meth:`_clean_shared_memory` in two halves (:meth:`.shared_memory.GraphsLock.start_clean`): returns the
-        function that waits for the clean, which must come before this graph creates a participant."""
-        finish = self.shm_lock.start_clean(self.env)
-
-        def done() -> None:
+        """The second half, once: wait for the tool, hold the lock shared, log what was done."""
+        finish, self.cleaning = self.cleaning, None
+        if finish is not None:
             with open(self.out / "logs" / "shm_clean.log", "a") as log:
                 print(finish(), file=log)
-        return done
 
     def log_tail(self, name: str, lines: int = 5) -> str:
         """The last lines a node printed."""
@@ -365,12 +363,12 @@ class Graph:
         if self.record:
             with self.interrupts.protected():
                 self.bag = self._open_bag()
-        self.cleaning = self._start_cleaning_shared_memory()  # while this process forks and imports, below
+        self._start_cleaning_shared_memory()  # it runs while this process forks and imports, below
         # Nodes that can be forked (.launcher) are started before this process imports rclpy, which cannot be
         # forked; they wait for the recorder's participant. Nodes started afresh come after it, so that its
         # participant's discovery wait (the stranger check) runs while they start.
-        self.forks = bool(self.nodes) and launcher.can_fork(self._command(self.nodes[0]), self.env)
-        forks, context, executor = self.forks, None, None
+        forks = bool(self.nodes) and launcher.can_fork(node_command(*EXECUTABLES[self.nodes[0]], self.env), self.env)
+        context = executor = None
         try:
             for name in self.nodes if forks else ():
                 self._start(name)
@@ -400,7 +398,6 @@ class Graph:
                     self.recorder, self.namespace, self.config.scheme, self.mode,
                     lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic(),
                     own_first=True)
-            self.forks = False  # rclpy is loaded: a restart is started afresh
             executor = make_executor("events", context)
             executor.add_node(self.recorder)
             for name in self.nodes:
@@ -436,7 +433,8 @@ class Graph:
         if self.plant != "external":
             return {"source": "own"}
         from .recorder import ArrivalTiming
-        timing = self.recorder.recording.timing if self.recorder is not None else ArrivalTiming(self.config.sample_time)
+        timing = (self.recorder.recording.timing if self.recorder is not None
+                  else ArrivalTiming(self.config.sample_time))
         return {"source": "external", "node": self.plant_node, "y_interval_ms": timing.intervals.summary(),
                 "late_y": timing.late if self.mode == "realtime" else None, "y_to_u_ms": timing.answers.summary()}
 
@@ -455,7 +453,8 @@ class Graph:
     def start_methods(self) -> dict[str, str]:
         """How each node's (last) process was started: 'fork' of this process or 'exec' of its command
         (:mod:`.launcher`)."""
-        return {name: "fork" if isinstance(proc, launcher.ForkedProcess) else "exec" for name, proc in self.procs.items()}
+        return {name: "fork" if isinstance(proc, launcher.ForkedProcess) else "exec"
+                for name, proc in self.procs.items()}
 
     def steps_completed(self) -> int:
         """Steps whose u was recorded: the loop closed that far."""

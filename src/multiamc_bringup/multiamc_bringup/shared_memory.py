@@ -76,6 +76,9 @@ def graphs_lock_path() -> Path:
     return (shm if shm.is_dir() else Path(tempfile.gettempdir())) / "multiamc-graphs.lock"
 
 
+NOT_ALONE = "fastdds shm clean: not run, another graph runs on this machine; stale shared-memory files are left"
+
+
 class GraphsLock:
     """Held shared by a running graph's orchestrator from before its first participant to its end; held
     exclusively only while ``fastdds shm clean`` runs, so the tool never runs beside another graph's start.
@@ -104,8 +107,7 @@ class GraphsLock:
         try:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            def report() -> str:
-                return "fastdds shm clean: not run, another graph runs on this machine; stale shared-memory files are left"
+            report = lambda: NOT_ALONE  # noqa: E731
         else:
             report = start_stale_files_clean(env)
 

@@ -121,3 +121,33 @@ def test_the_demo_command_prints_a_summary(workspace, tmp_path):
     from background import wait_for_figures
     assert {p.name.split("_", 2)[-1] for p in wait_for_figures(tmp_path / "run")} == {
         "output.png", "theta.png", "beta_1-4.png", "beta_5-7.png"}
+
+
+def test_a_recorder_stalled_while_the_loop_runs_still_records_every_step(workspace, tmp_path):
+    """The orchestrator (its recorder) stops for 1 s as the loop starts: the recorder's shared-memory port
+    overflows and it loses samples, which its writers resend before their nodes go (fastdds.xml's heartbeat
+    period, the nodes' wait for acknowledgements). Without one or the other, the bag ended at the stall (as it
+    once did in CI, when another graph started beside a running one)."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+    from multiamc_bag import read_bag
+    run = tmp_path / "run"
+    graph = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--duration", "40",
+                              "--no-figures", "--out", str(run), "--domain-id", str(next_domain_id())],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    plant_log, deadline = run / "logs" / "plant.log", time.monotonic() + 60
+    while time.monotonic() < deadline and graph.poll() is None and not (
+            plant_log.exists() and "running 400 steps" in plant_log.read_text(errors="replace")):
+        time.sleep(0.005)
+    graph.send_signal(signal.SIGSTOP)
+    time.sleep(1.0)
+    graph.send_signal(signal.SIGCONT)
+    out, err = graph.communicate(timeout=120)
+    assert graph.returncode == 0, err
+    assert json.loads((run / "summary.json").read_text())["steps_completed"] == 400
+    recorded = read_bag(run / "bag")
+    np.testing.assert_array_equal(recorded.clock, np.arange(400) * 100_000_000)
+    assert len(recorded.y) == len(recorded.u) == 400

@@ -3,7 +3,10 @@
      then every 0.5 s, so that a node (re)started next to running ones is discovered in well under a second
      (Fast DDS defaults: 5 at 100 ms, then every 3 s, measured 0-2.5 s). Used unless
      FASTRTPS_DEFAULT_PROFILES_FILE names another file. A participant silent for 3 s (a killed node) is dropped,
-     instead of after Fast DDS's default 20 s, so that a restarted node is not confused with the dead one. -->
+     instead of after Fast DDS's default 20 s, so that a restarted node is not confused with the dead one.
+     A writer asks its readers every 0.1 s (Fast DDS's default: 3 s) what they lack: a reader that lost samples
+     (a stalled recorder whose shared-memory port overflowed) has them resent within a fraction of a second,
+     before the node, its writers' history with it, goes at the end of the run. -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="multiamc" is_default_profile="true">
     <rtps>
@@ -19,4 +22,9 @@
       </builtin>
     </rtps>
   </participant>
+  <data_writer profile_name="multiamc_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

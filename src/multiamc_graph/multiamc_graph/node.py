@@ -17,6 +17,7 @@ import time
 
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -32,7 +33,10 @@ from .strangers import node_names
 from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_count
 
 _PR_SET_PDEATHSIG = 1
-LINGER_S = 0.2  # after the last step, before the node goes
+#: After the last step, the longest a node stays for its readers to acknowledge every sample it published: a
+#: reader that lost some (the recorder, stalled on a loaded machine, overflows its shared-memory port) has them
+#: resent from the writer's history, which goes with the node (fastdds.xml's heartbeat period paces the repair).
+ACK_WAIT_S = 2.0
 TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written (then SIGALRM ends the node)
 MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"  # rclpy's switch for ~/get_type_description
@@ -76,6 +80,7 @@ class GraphNode(Node):
         self.wall_clock = Clock(clock_type=ClockType.STEADY_TIME)
         self.outcome: BaseException | None = None
         self.done = False
+        self.loop_publishers = []
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
         """rclpy's, except that the type-description service defaults to off (``-p
@@ -99,7 +104,13 @@ class GraphNode(Node):
     # -- topics -------------------------------------------------------------------------------------
     def publisher(self, topic: str):
         """A publisher of one of the graph's topics (type from the topic table)."""
-        return self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
+        publisher = self.create_publisher(message_class(TOPICS[topic].type), topic, self.qos)
+        self.loop_publishers.append(publisher)
+        return publisher
+
+    def all_acknowledged(self) -> bool:
+        """Whether every reliable reader has acknowledged every sample of the graph's topics this node wrote."""
+        return all(p.wait_for_all_acked(Duration(nanoseconds=0)) for p in self.loop_publishers)
 
     def subscription(self, topic: str, callback):
         """A subscription to one of the graph's topics; ``callback(msg, info)`` (a RunFailure ends the run)."""
@@ -282,10 +293,10 @@ def main(node_class, args=None) -> int:
         executor.add_node(node)
         while not node.done and stop.signal is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-        if node.outcome is None and stop.signal is None:  # done: serve late repairs of the last samples a moment
-            linger = time.monotonic() + LINGER_S
-            while (left := linger - time.monotonic()) > 0 and stop.signal is None:
-                executor.spin_once(timeout_sec=min(left, 0.05))
+        if node.outcome is None and stop.signal is None:  # done: serve the repairs of what a reader lost
+            deadline = time.monotonic() + ACK_WAIT_S
+            while not node.all_acknowledged() and time.monotonic() < deadline and stop.signal is None:
+                executor.spin_once(timeout_sec=0.01)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, UsageError, SingularDesignError) as exc:

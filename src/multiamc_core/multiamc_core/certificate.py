@@ -16,9 +16,15 @@ on |z| = ρ iff ``a(ρw)/b(ρw)`` is real and negative at some |w| = 1, that is,
 real zero ω of the trigonometric polynomial ``Im(a(ρe^{jω})·conj(b(ρe^{jω})))``
 where the real part is negative. Writing that imaginary part as
 ``sin ω · Σ_m d_m U_{m-1}(cos ω)`` (Chebyshev polynomials of the second kind)
-makes its zeros those of a Chebyshev series on [-1, 1], plus ω = 0 and π; they
-are found with numpy.polynomial's colleague-matrix roots. At each crossing
-λ = |a| / (|a| + |b|).
+makes its zeros those of a polynomial in x = cos ω on (-1, 1), plus ω = 0 and π,
+and ``Re(a·conj(b))`` is a polynomial in x too (Chebyshev T). Both are formed in
+exact rational arithmetic from the bits of a, b and ρ, the zeros are isolated
+with Sturm sequences and the sign of the real part is decided at each
+(:mod:`multiamc_core.exact`): no eigenvalue solver, so the verdict is the same
+on every CPU and BLAS build. (Floats failed here: for the shipped two-cart bank
+the colleague-matrix roots put a(w)·conj(b(w)) 90° off the real axis at a
+"zero", and a crossing that does not exist was found on one machine's CPU and
+not on another's.) At each crossing λ = |a| / (|a| + |b|), in floats.
 
 :func:`certify` bisects on ρ for the smallest proven radius (the candidate's
 certified margin) and keeps, from the last radius that failed, a witness θ in the
@@ -27,16 +33,17 @@ box whose largest root modulus reaches that radius.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
-from numpy.polynomial import chebyshev
 
+from . import exact
 from .design import closed_loop
 from .family import box_vertices
 from .polynomials import max_root_modulus
 
 TOLERANCE = 1e-4  # bisection stops when the bracket [failed, proven] is this narrow
-REAL_ROOT = 1e-7  # |Im x| and the excess of |Re x| over 1 below which a root x of the series counts as real on [-1, 1]
+ROOT_WIDTH = Fraction(1, 2 ** 40)  # a crossing's cos ω is located to this width (for its λ only)
 
 
 @dataclass(frozen=True)
@@ -77,21 +84,11 @@ def box_edges(p: int) -> list[tuple[int, int]]:
     return [(k, k | 1 << j) for j in range(p) for k in range(2 ** p) if not k >> j & 1]
 
 
-def _u_to_chebyshev(d: np.ndarray) -> np.ndarray:
-    """Chebyshev-T coefficients of Σ_{m≥1} d_m U_{m-1}(x); ``d[m - 1]`` = d_m.
-
-    U_k = 2 (T_k + T_{k-2} + ...) ending in 2 T_1 (k odd) or T_0 (k even).
-    """
-    out = np.zeros(max(d.size, 1))
-    for k, value in enumerate(d):  # value multiplies U_k
-        out[k % 2:k + 1:2] += 2 * value
-        if k % 2 == 0:
-            out[0] -= value
-    return out
-
-
 def edge_crossings(a, b, rho: float) -> np.ndarray:
     """The λ ∈ [0, 1] at which ``(1 - λ)·a + λ·b`` has a root on |z| = ρ, sorted.
+
+    Whether there is one is decided exactly on the bits of a, b and ρ (see the module docstring); a zero of
+    Im(a·conj b) where Re vanishes too (a root on the circle) counts as a crossing. The λ are then floats.
 
     Parameters
     ----------
@@ -103,24 +100,43 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     n = a.size - 1
-    scale = rho ** np.arange(n, -1, -1)  # a(ρw) in ascending powers of w: a_k ρ^k
-    a_up, b_up = (a * scale)[::-1], (b * scale)[::-1]
-    c = np.convolve(a_up, b_up[::-1])  # c[n + m] = Σ_k A_k B_(k-m): a·conj(b) = Σ_m c_m w^m on |w| = 1
-    d = c[n + 1:] - c[n - 1::-1]  # d_m = c_m - c_(-m), m = 1..n: Im(a conj b) = Σ d_m sin(mω)
-    series = _u_to_chebyshev(d)
-    size = np.max(np.abs(series), initial=0.0)
-    candidates = [1.0, -1.0]  # ω = 0, π: sin ω = 0
-    if size > 1e-14 * np.abs(c).max():
-        series = chebyshev.chebtrim(series, 1e-13 * size)
-        if series.size > 1:
-            roots = chebyshev.chebroots(series)
-            real = roots[(np.abs(roots.imag) < REAL_ROOT) & (np.abs(roots.real) <= 1 + REAL_ROOT)].real
-            candidates.extend(np.clip(real, -1, 1))
-    x = np.asarray(candidates)
-    w = x + 1j * np.sqrt(1 - x ** 2)
-    va, vb = np.polyval(a_up[::-1], w), np.polyval(b_up[::-1], w)
-    crossing = (va * np.conj(vb)).real < 0
-    return np.sort(np.abs(va[crossing]) / (np.abs(va[crossing]) + np.abs(vb[crossing])))
+    r = Fraction(float(rho))
+    a_up, b_up = exact.to_integers([Fraction(float(a[n - j])) * r ** j for j in range(n + 1)],
+                                   [Fraction(float(b[n - j])) * r ** j for j in range(n + 1)])
+    a_up, b_up = a_up + [0] * (n + 1 - len(a_up)), b_up + [0] * (n + 1 - len(b_up))
+    c = {m: sum(a_up[k] * b_up[k - m] for k in range(max(0, m), min(n, n + m) + 1)) for m in range(-n, n + 1)}
+    t, u = _chebyshev_power_bases(n)
+    imaginary, real = [0] * max(n, 1), [0] * (n + 1)  # Im = sin ω · imaginary(cos ω), Re = real(cos ω)
+    real[0] = c[0]
+    for m in range(1, n + 1):
+        for i, coefficient in enumerate(u[m - 1]):
+            imaginary[i] += (c[m] - c[-m]) * coefficient
+        for i, coefficient in enumerate(t[m]):
+            real[i] += (c[m] + c[-m]) * coefficient
+    crossings = [Fraction(x) for x in (1, -1) if exact.sign_at(real, Fraction(x)) <= 0]  # ω = 0, π: sin ω = 0
+    imaginary = exact.deflate(exact.deflate(exact.to_integers(imaginary)[0], 1), -1)
+    if len(imaginary) > 1:  # else a and b are proportional (or Im vanishes only at ω = 0, π)
+        zeros, real_sequence = exact.sturm_sequence(imaginary), exact.sturm_sequence(real)
+        for interval in exact.isolate_roots(zeros, Fraction(-1), Fraction(1)):
+            if exact.sign_at_root(real_sequence, zeros, interval) <= 0:
+                crossings.append(sum(exact.refine_root(zeros, interval, ROOT_WIDTH)) / 2)
+    x = np.array([float(x) for x in crossings])
+    w = x + 1j * np.sqrt(np.clip(1 - x ** 2, 0, None))
+    scale = rho ** np.arange(n, -1, -1)
+    va, vb = np.abs(np.polyval(a * scale, w)), np.abs(np.polyval(b * scale, w))
+    return np.sort(va / np.maximum(va + vb, np.finfo(float).tiny))
+
+
+def _chebyshev_power_bases(n: int) -> tuple[list[list[int]], list[list[int]]]:
+    """T_0..T_n and U_0..U_n in ascending powers of x, integer coefficients (T_{m+1} = 2x T_m - T_{m-1})."""
+    bases = ([[1], [0, 1]], [[1], [0, 2]])
+    for table in bases:
+        for m in range(2, n + 1):
+            following = [0] + [2 * v for v in table[m - 1]]
+            for i, v in enumerate(table[m - 2]):
+                following[i] -= v
+            table.append(following)
+    return bases
 
 
 def _edge_test(polys: np.ndarray, vertices: np.ndarray, roots: np.ndarray, rho: float):

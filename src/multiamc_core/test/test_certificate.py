@@ -18,6 +18,38 @@ def test_edge_crossings_of_a_moving_real_root():
     assert edge_crossings([1, -0.5], [1, 0.5], 0.6).size == 0
 
 
+def test_edge_crossings_inside_the_circle_and_on_the_real_axis():
+    # z² + 0.81(1 - 2λ): roots ±j·0.9·√(1 - 2λ) for λ < 1/2 (on |z| = 0.5 at ω = ±π/2), ±0.9·√(2λ - 1) after (at
+    # ω = 0 and π at once): |z| = 0.5 where 0.81·|1 - 2λ| = 0.25
+    expected = [(1 - 0.25 / 0.81) / 2] + [(1 + 0.25 / 0.81) / 2] * 2
+    assert edge_crossings([1, 0, 0.81], [1, 0, -0.81], 0.5) == pytest.approx(expected, abs=1e-10)
+    assert edge_crossings([1, 0, 0.81], [1, 0, -0.81], 0.95).size == 0
+
+
+def test_edge_crossings_need_no_eigenvalue_solver(shipped, monkeypatch):
+    """The verdict must be the same on every CPU and BLAS build: no LAPACK call decides it. On the shipped
+    two-cart bank's (5, 6) overlap, the colleague-matrix roots once found a crossing that does not exist on one
+    machine and not on another; dense sampling along every edge of its blend hull agrees with the verdict."""
+    from multiamc_core.blend_certificate import arrangement_cells, hull_generators
+    config = shipped[0]
+    hulls = [hull_generators(config.family, config.bank, cell)
+             for cell in arrangement_cells(config.lower, config.upper, config.family.lower, config.family.upper)]
+    lam = np.linspace(0, 1, 2001)[:, None]
+    sampled = [[max_root_modulus((1 - lam) * g[i] + lam * g[j]).max() for j in range(i + 1, len(g))]
+               for g in hulls for i in range(len(g))]
+
+    def no_lapack(*args, **kwargs):
+        raise AssertionError("an eigenvalue solver was called")
+    monkeypatch.setattr(np.linalg, "eigvals", no_lapack)
+    monkeypatch.setattr(np.linalg, "eig", no_lapack)
+    verdicts = [[edge_crossings(g[i], g[j], 1.0).size for j in range(i + 1, len(g))]
+                for g in hulls for i in range(len(g))]
+    assert sum(map(len, verdicts)) == 6 * len(hulls) > 0
+    for found, worst in zip(verdicts, sampled):
+        for crossings, modulus in zip(found, worst):
+            assert (crossings > 0) == (modulus >= 1)
+
+
 def test_box_edges_join_corners_that_differ_in_one_coordinate():
     corners = box_vertices([0, 0, 0], [1, 2, 3])
     edges = box_edges(3)

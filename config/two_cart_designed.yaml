@@ -1,7 +1,7 @@
 # Made by: scripts/design_bank.py config/two_cart.yaml --margin 0.95 --candidates-max 7 --overlap 0.15 --rate 0.05 --out config/two_cart_designed.yaml
 # from config/two_cart.yaml's plant family, Ω = [0.04, 3.5].
 # 7 candidates by pole placement at (z - 0.75)^7 at their nominal points (poles tried: 0.85: more than 7 boxes (worst [0.0552, 1.348], max|root| 1.0243); 0.8: more than 7 boxes (worst [0.237, 0.8221], max|root| 0.9861); 0.75: 7 boxes).
-# Certified margins (edge theorem: every root of every loop on Ω_i in |z| <= ρ_i, input delays 0 samples): 0.9450, 0.9488, 0.9477, 0.9491, 0.9494, 0.9496, 0.9499.
+# Certified margins (edge theorem: every root of every loop on Ω_i in |z| <= ρ_i, input delays 0 samples): 0.9449, 0.9487, 0.9478, 0.9490, 0.9493, 0.9496, 0.9499.
 # i0 = 6: the smallest worst max|root| over Ω (1.0357); AMC's θ(0) and APPC's target at C6's nominal point.
 # Γ_jj = 0.05 / (mean square of φ_j over a reference period, geometric mean over the candidates).
 # Monte Carlo θ*: Ω's corners (physical ones) and the centres of the overlaps. See docs/bank_design.md.

@@ -1,7 +1,7 @@
 # Made by: scripts/design_bank.py config/two_cart_mass.yaml --margin 0.95 --candidates-max 16 --overlap 0.15 --rate 0.05 --out config/two_cart_mass.yaml
 # from config/two_cart_mass.yaml's plant family, Ω = [0.15, 3] × [0.05, 2].
 # 5 candidates by pole placement at (z - 0.7)^7 at their nominal points (poles tried: 0.85: more than 16 boxes (worst [0.6708, 3] × [0.1257, 0.3162], max|root| 0.9896); 0.8: more than 16 boxes (worst [0.15, 3] × [0.7952, 1.261], max|root| 0.9779); 0.75: more than 16 boxes (worst [0.15, 3] × [0.7952, 1.261], max|root| 0.9618); 0.7: 5 boxes).
-# Certified margins (edge theorem: every root of every loop on Ω_i in |z| <= ρ_i, input delays 0 samples): 0.9461, 0.9476, 0.9494, 0.9484, 0.9476.
+# Certified margins (edge theorem: every root of every loop on Ω_i in |z| <= ρ_i, input delays 0 samples): 0.9460, 0.9476, 0.9493, 0.9484, 0.9476.
 # i0 = 5: the smallest worst max|root| over Ω (1.0418); AMC's θ(0) and APPC's target at C5's nominal point.
 # Γ_jj = 0.05 / (mean square of φ_j over a reference period, geometric mean over the candidates).
 # Monte Carlo θ*: Ω's corners (physical ones) and the centres of the overlaps. See docs/bank_design.md.

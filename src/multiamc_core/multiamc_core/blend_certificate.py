@@ -34,7 +34,7 @@ from itertools import combinations, product
 
 import numpy as np
 
-from .certificate import edge_crossings
+from .certificate import edge_crossings, first_outside
 from .design import closed_loop
 from .family import box_cuts, box_vertices
 from .polynomials import max_root_modulus, multiply
@@ -119,7 +119,7 @@ def prove_hull(generators: np.ndarray, rho: float = 1.0) -> bool:
     lead = generators[:, 0]
     if not (np.all(lead > 0) or np.all(lead < 0)):
         return False
-    if np.any(max_root_modulus(generators) >= rho):
+    if first_outside(generators, max_root_modulus(generators), rho) is not None:
         return False
     return all(edge_crossings(generators[a], generators[b], rho).size == 0
                for a, b in combinations(range(len(generators)), 2))

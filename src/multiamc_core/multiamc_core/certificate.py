@@ -44,6 +44,7 @@ from .polynomials import max_root_modulus
 
 TOLERANCE = 1e-4  # bisection stops when the bracket [failed, proven] is this narrow
 ROOT_WIDTH = Fraction(1, 2 ** 40)  # a crossing's cos ω is located to this width (for its λ only)
+VERTEX_BAND = 1e-6  # a vertex whose float max|root| is this near ρ (relative) is decided exactly
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,29 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
     return np.sort(va / np.maximum(va + vb, np.finfo(float).tiny))
 
 
+def roots_inside(p, rho: float) -> bool:
+    """Whether every root of p (descending powers) lies in |z| < ρ, decided exactly: the segment from ±z^n (every
+    root at 0, the sign of p's leading coefficient) to p crosses |z| = ρ nowhere (:func:`edge_crossings`)."""
+    p = np.asarray(p, dtype=float)
+    if not rho > 0:
+        raise ValueError(f"the radius must be positive, not {rho}")
+    start = np.zeros_like(p)
+    start[0] = np.sign(p[0])
+    return edge_crossings(start, p, rho).size == 0
+
+
+def first_outside(polys: np.ndarray, roots: np.ndarray, rho: float) -> int | None:
+    """The polynomial of largest max|root| (``roots``, floats) among those with a root outside |z| < ρ, or None.
+
+    The floats decide where a root is at least VERTEX_BAND (relative) away from ρ, :func:`roots_inside` where it
+    is nearer: the eigenvalue solver's last bits, which differ between machines, cannot tip a verdict."""
+    for k in np.argsort(-roots, kind="stable"):
+        near = rho * (1 - VERTEX_BAND) < roots[k] < rho * (1 + VERTEX_BAND)
+        if (near and not roots_inside(polys[k], rho)) or (not near and roots[k] >= rho):
+            return int(k)
+    return None
+
+
 def _chebyshev_power_bases(n: int) -> tuple[list[list[int]], list[list[int]]]:
     """T_0..T_n and U_0..U_n in ascending powers of x, integer coefficients (T_{m+1} = 2x T_m - T_{m-1})."""
     bases = ([[1], [0, 1]], [[1], [0, 2]])
@@ -145,8 +169,8 @@ def _edge_test(polys: np.ndarray, vertices: np.ndarray, roots: np.ndarray, rho: 
     Returns (proven, witness θ or None): the witness is the worst of the vertices,
     the crossings and the midpoints between crossings on the failing edges.
     """
-    if np.any(roots >= rho):
-        k = int(np.argmax(roots))
+    k = first_outside(polys, roots, rho)
+    if k is not None:
         return False, vertices[k]
     best, witness = -np.inf, None
     for i, j in box_edges(vertices.shape[1]):
@@ -193,8 +217,8 @@ def certify(family, r, s, lower, upper, requested: float = 1.0, delays=(0,), tol
 
     ok, witness = proven(1.0)
     margin = None
-    if ok:  # Schur is proven: bisect between the worst vertex (never provable) and 1
-        low, high = float(np.max(vertex_roots)), 1.0
+    if ok:  # Schur is proven: bisect between 0 and 1 (a start from the worst vertex's float root, never provable,
+        low, high = 0.0, 1.0  # would put the margin's last bits at the eigenvalue solver's mercy)
         witness = vertices[int(np.argmax(np.max(vertex_roots, axis=0)))]
         while high - low > tolerance:
             mid = (low + high) / 2

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from multiamc_core.certificate import box_edges, certify, edge_crossings, prove
+from multiamc_core.certificate import box_edges, certify, edge_crossings, first_outside, prove, roots_inside
 from multiamc_core.config import load_config
 from multiamc_core.design import SingularDesignError, closed_loop, design_bank
 from multiamc_core.family import AffinePlantFamily, box_vertices
@@ -48,6 +48,27 @@ def test_edge_crossings_need_no_eigenvalue_solver(shipped, monkeypatch):
     for found, worst in zip(verdicts, sampled):
         for crossings, modulus in zip(found, worst):
             assert (crossings > 0) == (modulus >= 1)
+
+
+@settings(max_examples=80, deadline=None)
+@given(moduli=st.lists(st.floats(0.05, 1.5), min_size=1, max_size=6), angles=st.lists(st.floats(0, np.pi), min_size=6,
+       max_size=6), rho=st.floats(0.3, 1.2))
+def test_roots_inside_agrees_with_the_roots_away_from_the_circle(moduli, angles, rho):
+    roots = np.concatenate([[m * np.exp(1j * a), m * np.exp(-1j * a)] for m, a in zip(moduli, angles)])
+    p = np.poly(roots).real
+    assume(np.all(np.abs(np.abs(np.roots(p)) - rho) > 1e-6))
+    assert roots_inside(p, rho) == bool(np.all(np.abs(roots) < rho))
+    assert roots_inside(-p, rho) == roots_inside(p, rho)
+
+
+def test_a_vertex_root_next_to_the_radius_is_decided_exactly_not_by_the_solvers_last_bits():
+    rho = 0.95
+    below, on = np.array([[1.0, -np.nextafter(rho, 0)]]), np.array([[1.0, -rho]])  # z - 0.95⁻ and z - 0.95
+    # whatever a solver on some machine returns for them, within 1e-12 of the truth:
+    for reported in (rho - 1e-12, rho, rho + 1e-12):
+        assert first_outside(below, np.array([reported]), rho) is None
+        assert first_outside(on, np.array([reported]), rho) == 0
+    assert first_outside(below, np.array([rho + 1e-3]), rho) == 0  # far from ρ the floats decide
 
 
 def test_box_edges_join_corners_that_differ_in_one_coordinate():

@@ -12,6 +12,12 @@ outputs of the scalar-θ core with issue 9 (main at da35b49), with the same
 commands. The verify_two_cart_robust_* outputs were regenerated too and came
 out unchanged (issue 9 kept the subsets). The verify outputs are compared
 without the line of C2's overlap certificate, which came later (issue 18).
+On 2026-12-18 the verify outputs of two_cart and two_cart_robust were
+rewritten once more, with the same commands: the certificate's bisection now
+starts from [0, 1] instead of the worst vertex's float root (so that its radii
+do not depend on the eigenvalue solver), its last bracket is 2^-14 wide instead
+of about 1e-4, and 12 printed margins came out 0.0001 lower (tighter); no
+other character changed.
 """
 import json
 import pathlib

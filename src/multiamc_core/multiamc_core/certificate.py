@@ -129,14 +129,14 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
 
 
 def roots_inside(p, rho: float) -> bool:
-    """Whether every root of p (descending powers) lies in |z| < ρ, decided exactly: the segment from ±z^n (every
-    root at 0, the sign of p's leading coefficient) to p crosses |z| = ρ nowhere (:func:`edge_crossings`)."""
+    """Whether every root of p (descending powers) lies in |z| < ρ, decided exactly on the bits of p and ρ: the
+    Schur–Cohn test of p(ρw) (multiamc_core.exact)."""
     p = np.asarray(p, dtype=float)
     if not rho > 0:
         raise ValueError(f"the radius must be positive, not {rho}")
-    start = np.zeros_like(p)
-    start[0] = np.sign(p[0])
-    return edge_crossings(start, p, rho).size == 0
+    n, r = p.size - 1, Fraction(float(rho))
+    (scaled,) = exact.to_integers([Fraction(float(p[n - j])) * r ** j for j in range(n + 1)])
+    return exact.schur_stable(scaled)
 
 
 def first_outside(polys: np.ndarray, roots: np.ndarray, rho: float) -> int | None:

@@ -1,4 +1,4 @@
-"""Exact real-root decisions for polynomials with integer coefficients (Sturm's theorem).
+"""Exact root decisions for polynomials with integer coefficients: Sturm's theorem, the Schur–Cohn test.
 
 A float is a rational number, so a decision taken on float inputs can be made
 exactly: the result then depends on the inputs' bits only, not on an eigenvalue
@@ -15,7 +15,7 @@ from __future__ import annotations
 from fractions import Fraction
 from math import gcd
 
-MAX_BISECTIONS = 200  # an interval of width 2 halved this often is below any float's spacing
+MAX_BISECTIONS = 200  # an interval of width 2 halved this often is far narrower than floats near ±1 are apart
 
 
 def to_integers(*coefficients) -> list[list[int]]:
@@ -35,16 +35,16 @@ def deflate(p: list[int], root: int) -> list[int]:
     return p
 
 
-def multiply(p: list[int], q: list[int]) -> list[int]:
-    """The product p·q."""
-    if not p or not q:
-        return []
-    out = [0] * (len(p) + len(q) - 1)
-    for i, u in enumerate(p):
-        if u:
-            for j, v in enumerate(q):
-                out[i + j] += u * v
-    return out
+def schur_stable(p: list[int]) -> bool:
+    """Whether every root of p lies strictly inside the unit circle (Schur–Cohn–Jury): |p_0| < |p_n|, and the same
+    for (p_n·p - p_0·p*)/x, p* = x^n p(1/x), down to degree 0 (each made primitive)."""
+    p = _trim(list(p))
+    while len(p) > 1:
+        if abs(p[0]) >= abs(p[-1]):
+            return False
+        n = len(p) - 1
+        p = _primitive([p[-1] * p[i + 1] - p[0] * p[n - 1 - i] for i in range(n)])
+    return bool(p)
 
 
 def sign_at(p: list[int], x: Fraction) -> int:
@@ -125,28 +125,25 @@ def _variations(seq: list[list[int]], x: Fraction) -> int:
 
 def _negated_remainder(p: list[int], q: list[int]) -> list[int]:
     """-(c·p mod q) for some c > 0, made primitive."""
-    p, lead = list(p), q[-1]
-    scale, sign = abs(lead), 1 if lead > 0 else -1
-    while p and len(p) >= len(q):
-        shift, factor = len(p) - len(q), sign * p[-1]
-        p = [scale * c for c in p]  # scale·p - factor·x^shift·q cancels p's leading term
-        for i, c in enumerate(q):
-            p[i + shift] -= factor * c
-        _trim(p)
-    return _primitive([-c for c in p])
+    return _primitive([-c for c in _pseudo_division(p, q)[1]])
 
 
 def _quotient(p: list[int], g: list[int]) -> list[int]:
     """c·p / g for some c > 0, made primitive (g divides p)."""
+    return _primitive(_pseudo_division(p, g)[0])
+
+
+def _pseudo_division(p: list[int], g: list[int]) -> tuple[list[int], list[int]]:
+    """(quotient, remainder) of c·p by g for some c > 0: c·p = quotient·g + remainder, deg remainder < deg g."""
     p, quotient, scale, sign = list(p), [0] * max(len(p) - len(g) + 1, 0), abs(g[-1]), 1 if g[-1] > 0 else -1
     while p and len(p) >= len(g):
         shift, factor = len(p) - len(g), sign * p[-1]
-        p, quotient = [scale * c for c in p], [scale * c for c in quotient]
-        quotient[shift] += factor
+        p, quotient = [scale * c for c in p], [scale * c for c in quotient]  # scale·p - factor·x^shift·g cancels
+        quotient[shift] += factor  # p's leading term
         for i, c in enumerate(g):
             p[i + shift] -= factor * c
         _trim(p)
-    return _primitive(quotient)
+    return quotient, p
 
 
 def _primitive(p: list[int]) -> list[int]:

@@ -56,7 +56,8 @@ def test_edge_crossings_need_no_eigenvalue_solver(shipped, monkeypatch):
 def test_roots_inside_agrees_with_the_roots_away_from_the_circle(moduli, angles, rho):
     roots = np.concatenate([[m * np.exp(1j * a), m * np.exp(-1j * a)] for m, a in zip(moduli, angles)])
     p = np.poly(roots).real
-    assume(np.all(np.abs(np.abs(np.roots(p)) - rho) > 1e-6))
+    computed = np.abs(np.roots(p))  # a multiple root of the intended ones may split in p's rounded coefficients
+    assume(np.all(np.abs(computed - rho) > 1e-6) and np.all(computed < rho) == np.all(np.abs(roots) < rho))
     assert roots_inside(p, rho) == bool(np.all(np.abs(roots) < rho))
     assert roots_inside(-p, rho) == roots_inside(p, rho)
 

@@ -10,10 +10,10 @@ from multiamc_core import exact
 
 def _from_roots(roots, lead=1):
     """The integer polynomial lead·Π(den·x - num) of rational roots, ascending powers."""
-    p = [lead]
+    p = np.array([lead], dtype=object)
     for r in roots:
-        p = exact.multiply(p, [-r.numerator, r.denominator])
-    return p
+        p = np.convolve(p, np.array([-r.numerator, r.denominator], dtype=object))
+    return [int(c) for c in p]
 
 
 rationals = st.fractions(min_value=-3, max_value=3, max_denominator=50)
@@ -69,3 +69,18 @@ def test_floats_become_integers_with_one_common_factor_exactly():
     ratios = {Fraction(i) / Fraction(v) for i, v in zip(ints, values) if v}
     assert len(ratios) == 1 and ratios.pop() > 0
     assert np.array_equal(np.array(ints[:3], dtype=float) / float(ints[0]) * 0.1, np.array(values[:3]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(roots=st.lists(st.fractions(min_value=-2, max_value=2, max_denominator=12), min_size=1, max_size=7),
+       lead=st.sampled_from([1, -3]))
+def test_schur_cohn_says_inside_exactly_when_every_root_is(roots, lead):
+    # real rational roots, multiple ones and ±1 (on the circle: not inside) among them
+    assert exact.schur_stable(_from_roots(roots, lead)) == all(abs(r) < 1 for r in roots)
+
+
+def test_schur_cohn_on_complex_roots_near_the_circle():
+    # z² - 2c·z + c² + s² with roots c ± js: modulus² = c² + s²; here 0.6² + 0.8² = 1 exactly, then just inside
+    assert not exact.schur_stable([100, -120, 100])  # 100z² - 120z + 100: |root| = 1
+    assert exact.schur_stable([99_999, -120_000, 100_000])  # |root|² = 0.99999
+    assert not exact.schur_stable([100_001, -120_000, 100_000])

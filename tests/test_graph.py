@@ -151,3 +151,20 @@ def test_a_recorder_stalled_while_the_loop_runs_still_records_every_step(workspa
     recorded = read_bag(run / "bag")
     np.testing.assert_array_equal(recorded.clock, np.arange(400) * 100_000_000)
     assert len(recorded.y) == len(recorded.u) == 400
+
+
+def test_a_bag_the_disk_refuses_to_finish_fails_the_run_in_its_own_words(workspace, default_config_path, tmp_path,
+                                                                       monkeypatch):
+    """The loop completed, then the bag's last write failed (a fast run under a file-size limit flushes most of
+    it at the end): the error says so, instead of the bag reader's 'not closed (writer killed?)' later."""
+    import errno
+    from multiamc_bag import BagRecorder
+    from multiamc_bringup.graph import GraphError
+
+    def refused(self):
+        raise OSError(errno.EFBIG, "File too large", str(self.file))
+    monkeypatch.setattr(BagRecorder, "close", refused)
+    with pytest.raises(GraphError) as failure:
+        _run(workspace, default_config_path, tmp_path, duration=20.0)
+    assert "writing the bag failed at step 200, as it was closed (" in str(failure.value)
+    assert "bag.mcap: File too large); the run itself had ended" in str(failure.value)

@@ -245,7 +245,8 @@ def test_a_run_that_hits_a_file_size_limit_stops_in_one_line_and_keeps_what_it_h
     errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1
     s = summary(out)
-    assert "writing the bag failed" in s["error"] and 0 < s["steps_completed"] < 1000
+    # the limit stops the loop; on a loaded machine the recorder lags, the loop ends first and the close fails
+    assert "writing the bag failed" in s["error"] and 0 < s["steps_completed"] <= 1000
     assert (out / "bag" / "metadata.yaml").exists() or "recover_bag.py" in errors[0]
 
 

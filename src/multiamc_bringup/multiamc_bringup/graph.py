@@ -212,6 +212,7 @@ class Graph:
         self.shm_lock = GraphsLock()
         self.reports: dict[str, dict] = {name: {} for name in NODES}  # the nodes' reports, once they have ended
         self.bag_state = "no bag (the run stopped before it was opened)" if record else "no bag recorded"
+        self.unfinished_bag: str | None = None  # why the bag could not be closed ('FILE: reason')
         self.record = record
         self.node_parameters = node_parameters or {}
         self.nodes = nodes
@@ -421,6 +422,9 @@ class Graph:
                     self.recorder.destroy_node()
                 if context is not None:
                     rclpy.try_shutdown(context=context)
+        if self.unfinished_bag is not None:  # the run went well, the disk refused the bag's last write
+            raise GraphError(f"writing the bag failed at step {self.recorder.recording.count('y')}, as it was "
+                             f"closed ({self.unfinished_bag}); the run itself had ended")
         recording = self.recorder.recording
         wall = time.perf_counter() - started
         startup = (recording.first_y_at - started) if recording.first_y_at else None
@@ -446,9 +450,9 @@ class Graph:
             self.bag_state = f"the bag so far, closed, in {self.bag_path}"
         except OSError as exc:
             self.bag.abandon()
-            self.bag_state = (f"the bag could not be finished ({exc.filename or self.bag.file}: "
-                              f"{exc.strerror or exc}); rebuild what reached the disk with "
-                              f"scripts/recover_bag.py {self.bag_path}")
+            self.unfinished_bag = f"{exc.filename or self.bag.file}: {exc.strerror or exc}"
+            self.bag_state = (f"the bag could not be finished ({self.unfinished_bag}); rebuild what reached the "
+                              f"disk with scripts/recover_bag.py {self.bag_path}")
 
     def start_methods(self) -> dict[str, str]:
         """How each node's (last) process was started: 'fork' of this process or 'exec' of its command

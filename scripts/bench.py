@@ -250,11 +250,18 @@ def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep
                      f"{result.startup_s:.2f} s | {rep['deadline_misses']} | "
                      f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} |")
     from ring_bench import ring_rounds_per_s
-    two_hops = 2 / 3 / ring_rounds_per_s(2000, domain_id=149) * 1e3  # ms: y → supervisor → controller is two hops
+    round_ms = 1e3 / ring_rounds_per_s(2000, domain_id=149)
+    two_hops = 2 / 3 * round_ms  # ms: y → supervisor → controller is two hops
     lines += ["", f"The ring's two-hop time, measured right after: **{two_hops:.2f} ms** (2/3 of its round). Goals: "
               f"start-up ≤ 1.5 s; real-time at 10 ms: 0 misses, p50 ≤ {2 * two_hops:.2f} ms (2×) and "
-              f"p99 ≤ {4 * two_hops:.2f} ms (4×); at 0.1 s: 0 misses.", ""]
-    return lines
+              f"p99 ≤ {4 * two_hops:.2f} ms (4×); at 0.1 s: 0 misses."]
+    if fast_realtime_s > 0:  # lat: the 10 ms run's, the last
+        lines.append(f"The plant's y(k)→u(k) is taken where u(k) arrives, so it spans three deliveries (y to the "
+                     f"supervisor, β to the controller, u to the plant), as many as the ring's round of "
+                     f"{round_ms:.2f} ms: at 10 ms its p50 / p99 are {lat['p50'] / round_ms:.1f}× / "
+                     f"{lat['p99'] / round_ms:.1f}× that round, {lat['p50'] / two_hops:.1f}× / "
+                     f"{lat['p99'] / two_hops:.1f}× the two hops.")
+    return lines + [""]
 
 
 def main(argv=None) -> int:

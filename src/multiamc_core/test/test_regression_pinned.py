@@ -16,7 +16,7 @@ On 2026-12-18 the verify outputs of two_cart and two_cart_robust were
 rewritten once more, with the same commands: the certificate's bisection now
 starts from [0, 1] instead of the worst vertex's float root (so that its radii
 do not depend on the eigenvalue solver), its last bracket is 2^-14 wide instead
-of about 1e-4, and 12 printed margins came out 0.0001 lower (tighter); no
+of about 1e-4, and 13 printed margins came out 0.0001 lower (tighter); no
 other character changed.
 """
 import json

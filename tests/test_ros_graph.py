@@ -2,6 +2,7 @@
 import contextlib
 import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -302,6 +303,21 @@ def test_ctrl_c_to_the_whole_process_group_leaves_no_traceback(workspace, tmp_pa
     _logs_are_clean(run)
 
 
+def _node_children(pid: int) -> list[str]:
+    """The orchestrator's child processes but its background ``fastdds shm clean`` (which also counted as one of
+    'the three node processes' once, and the plant was not started yet when the signal came)."""
+    children = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    nodes = []
+    for child in children:
+        try:
+            command = pathlib.Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:  # gone meanwhile
+            continue
+        if b"fastdds.py" not in command:
+            nodes.append(child)
+    return nodes
+
+
 @pytest.mark.alone  # the nodes must reach their main within the stop ladder's 2 × 5 s
 @pytest.mark.parametrize("to_group", [False, True], ids=["orchestrator", "process-group"])
 def test_ctrl_c_while_the_nodes_import_their_modules_leaves_no_traceback(workspace, tmp_path, to_group):
@@ -314,8 +330,7 @@ def test_ctrl_c_while_the_nodes_import_their_modules_leaves_no_traceback(workspa
                              "--domain-id", str(next_domain_id())],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and len(subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
-                                                             text=True).stdout.split()) < 3:
+    while time.monotonic() < deadline and len(_node_children(proc.pid)) < 3:
         time.sleep(0.01)
     os.killpg(proc.pid, signal.SIGINT) if to_group else proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

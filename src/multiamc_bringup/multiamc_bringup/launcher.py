@@ -194,7 +194,7 @@ def _location(spec) -> tuple:
 
 
 def _child(command: list[str], env: dict[str, str], log_fd: int, gate: int) -> None:
-    """The forked child: check its modules, wait for the gate, become what ``command`` would have started (or
+    """The forked child: wait for the gate, check its modules, become what ``command`` would have started (or
     start ``command`` itself if a module differs), run the node's ``main``, exit with its code (never through
     this process's callers, ``finally`` blocks or exit handlers)."""
     code = 1

@@ -83,8 +83,8 @@ class GraphsLock:
     """Held shared by a running graph's orchestrator from before its first participant to its end; held
     exclusively only while ``fastdds shm clean`` runs, so the tool never runs beside another graph's start.
 
-    :meth:`clean` cleans if no other graph runs (else says so and leaves the files), then holds the lock
-    shared; call it again to clean later in the run (a restarted node). :meth:`hold` only holds it shared.
+    :meth:`start_clean` cleans if no other graph runs (else says so and leaves the files), then holds the
+    lock shared; call it again to clean later in the run (a restarted node). :meth:`hold` only holds it shared.
     :meth:`release`, or the process's end, lets go.
     """
 
@@ -92,13 +92,8 @@ class GraphsLock:
         self.path = path or graphs_lock_path()
         self._fd: int | None = None
 
-    def clean(self, env: dict[str, str]) -> str:
-        """Run ``fastdds shm clean`` if this is the only graph of the machine, then hold the lock shared;
-        returns what was done (never raises)."""
-        return self.start_clean(env)()
-
     def start_clean(self, env: dict[str, str]) -> Callable[[], str]:
-        """:meth:`clean` in two halves: start the tool (if this is the only graph), and return the function that
+        """Start ``fastdds shm clean`` if this is the only graph of the machine, and return the function that
         waits for it, then holds the lock shared and says what was done. Between the two this process may work
         on, but create no participant (neither raises)."""
         problem = self._open()

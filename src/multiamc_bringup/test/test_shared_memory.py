@@ -78,9 +78,9 @@ def can_take(path: Path, how: int) -> bool:
 
 def test_alone_on_the_machine_it_cleans_then_holds_the_lock_shared(tmp_path, tool_calls):
     lock = GraphsLock(tmp_path / "graphs.lock")
-    assert lock.clean({"A": "1"}) == "cleaned" and tool_calls == [{"A": "1"}]
+    assert lock.start_clean({"A": "1"})() == "cleaned" and tool_calls == [{"A": "1"}]
     assert can_take(lock.path, fcntl.LOCK_SH) and not can_take(lock.path, fcntl.LOCK_EX)  # another graph may start
-    assert lock.clean({}) == "cleaned" and len(tool_calls) == 2  # again (a restart), from the shared hold
+    assert lock.start_clean({})() == "cleaned" and len(tool_calls) == 2  # again (a restart), from the shared hold
     assert not can_take(lock.path, fcntl.LOCK_EX)
     lock.release()
     lock.release()
@@ -91,7 +91,7 @@ def test_beside_another_running_graph_it_leaves_the_files_alone(tmp_path, tool_c
     path = tmp_path / "graphs.lock"
     running = other_holder(path, fcntl.LOCK_SH)
     lock = GraphsLock(path)
-    report = lock.clean({})
+    report = lock.start_clean({})()
     assert tool_calls == [] and "another graph runs on this machine" in report and "left" in report, report
     os.close(running)  # the other graph ends: this one still holds the lock
     assert not can_take(path, fcntl.LOCK_EX)
@@ -103,7 +103,7 @@ def test_a_graph_that_starts_while_another_cleans_waits_for_the_end_of_the_clean
     cleaning = other_holder(path, fcntl.LOCK_EX)
     threading.Timer(0.5, os.close, (cleaning,)).start()
     started = time.monotonic()
-    report = GraphsLock(path).clean({})
+    report = GraphsLock(path).start_clean({})()
     assert time.monotonic() - started >= 0.45, "it created its participants while the other graph cleaned"
     assert tool_calls == [] and "another graph runs" in report and "going on without it" not in report
 
@@ -119,7 +119,7 @@ def test_a_lock_held_exclusively_too_long_is_given_up_with_a_message(tmp_path, t
 
 
 def test_a_lock_that_cannot_be_opened_leaves_the_files_and_says_why(tmp_path, tool_calls):
-    report = GraphsLock(tmp_path / "no such folder" / "graphs.lock").clean({})
+    report = GraphsLock(tmp_path / "no such folder" / "graphs.lock").start_clean({})()
     assert tool_calls == [] and "cannot be opened" in report and "left" in report, report
 
 

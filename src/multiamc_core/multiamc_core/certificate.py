@@ -101,10 +101,7 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     n = a.size - 1
-    r = Fraction(float(rho))
-    a_up, b_up = exact.to_integers([Fraction(float(a[n - j])) * r ** j for j in range(n + 1)],
-                                   [Fraction(float(b[n - j])) * r ** j for j in range(n + 1)])
-    a_up, b_up = a_up + [0] * (n + 1 - len(a_up)), b_up + [0] * (n + 1 - len(b_up))
+    a_up, b_up = (p + [0] * (n + 1 - len(p)) for p in _scaled_integers(rho, a, b))
     c = {m: sum(a_up[k] * b_up[k - m] for k in range(max(0, m), min(n, n + m) + 1)) for m in range(-n, n + 1)}
     t, u = _chebyshev_power_bases(n)
     imaginary, real = [0] * max(n, 1), [0] * (n + 1)  # Im = sin ω · imaginary(cos ω), Re = real(cos ω)
@@ -131,12 +128,17 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
 def roots_inside(p, rho: float) -> bool:
     """Whether every root of p (descending powers) lies in |z| < ρ, decided exactly on the bits of p and ρ: the
     Schur–Cohn test of p(ρw) (multiamc_core.exact)."""
-    p = np.asarray(p, dtype=float)
     if not rho > 0:
         raise ValueError(f"the radius must be positive, not {rho}")
-    n, r = p.size - 1, Fraction(float(rho))
-    (scaled,) = exact.to_integers([Fraction(float(p[n - j])) * r ** j for j in range(n + 1)])
+    (scaled,) = _scaled_integers(rho, np.asarray(p, dtype=float))
     return exact.schur_stable(scaled)
+
+
+def _scaled_integers(rho: float, *polys: np.ndarray) -> list[list[int]]:
+    """Each p(ρw) (p in descending powers of z) in ascending powers of w, exactly, all times one common positive
+    integer (:func:`multiamc_core.exact.to_integers`)."""
+    r = Fraction(float(rho))
+    return exact.to_integers(*([Fraction(float(c)) * r ** j for j, c in enumerate(p[::-1])] for p in polys))
 
 
 def first_outside(polys: np.ndarray, roots: np.ndarray, rho: float) -> int | None:

@@ -29,6 +29,7 @@ from .executors import MessageAndInfo, make_executor
 from .guard import InputGuard
 from .environment import PARENT_ENV, STOP_SIGNALS, EnvironmentProblem, environment_domain_id, middleware_defaults
 from .parameters import UsageError, command_line_parameters, process_parameters, scenario_configuration, use_sim_time
+from .settle import ReaderSettle, participant_of
 from .strangers import node_names
 from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_count
 
@@ -143,19 +144,30 @@ class GraphNode(Node):
         scheme, mode, rec = self.config.scheme, self.runtime["mode"], self.runtime["with_recorder"]
         return [(pub, subscriber_count(topic, scheme, mode, rec)) for topic, pub in publishers.items()]
 
-    def when_matched(self, expected: list, then) -> None:
-        """Call ``then()`` once every (publisher, count) has matched; fail with MatchTimeout after match_timeout."""
+    def when_matched(self, expected: list, then, settle_s: float = 0.0) -> None:
+        """Call ``then()`` once every (publisher, count) has matched and, with ``settle_s`` > 0, every reader the
+        graph API lists on those topics has settled (:mod:`.settle`; the readers' participants are noted from
+        this call on); fail with MatchTimeout after match_timeout."""
         timeout = self.runtime["match_timeout"]
         started = time.monotonic()
         deadline = started + timeout
+        settle = ReaderSettle(settle_s)
         told = False
+
+        def settled() -> bool:
+            listed = [self.get_subscriptions_info_by_topic(p.topic_name) for p, _ in expected]
+            readers = [participant_of(info) for infos in listed for info in infos]
+            return settle.settled(time.monotonic(), readers) and all(
+                len(infos) >= c for infos, (_, c) in zip(listed, expected))
 
         def check() -> bool:
             nonlocal told
             missing = [(p, c) for p, c in expected if p.get_subscription_count() < c]
+            ready = settle_s <= 0 or settled()  # noted at every poll, matched or not
             if not missing:
-                then()
-                return True
+                if ready:
+                    then()
+                return ready
             if not told and time.monotonic() > started + MATCH_NOTICE_S:
                 told = True
                 self.get_logger().info("waiting for subscribers: " + ", ".join(

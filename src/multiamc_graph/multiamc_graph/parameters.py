@@ -32,7 +32,9 @@ PROCESS_PARAMETERS = {
     "report_path": ("", "file the node writes its run report to (JSON) when it exits; empty: none"),
     "match_timeout": (15.0, "seconds to wait for every publisher's expected subscribers"),
     "step_timeout": (10.0, "seconds the lock-step plant waits for u(k) before it gives up"),
-    "settle_time": (0.3, "seconds the plant waits after matching, so that every reader has matched too"),
+    "settle_time": (0.3, "seconds a participant's reader must have been there before the plant's first sample, "
+                        "so that its readers have matched the plant's writers too (counted from the first of "
+                        "each participant's readers)"),
     "discovery_wait": (DISCOVERY_S, "seconds after its start before the plant looks for strangers on the "
                                     "graph's topics, so that peers already running are discovered (0: an "
                                     "orchestrator has looked)"),

@@ -51,25 +51,25 @@ class PlantNode(GraphNode):
         self.misses = 0
         self.started = self.ended = None
         self.step_timer = None
-        self.when_matched(self.expected_subscribers(pubs), self._settle)
+        self.when_matched(self.expected_subscribers(pubs), self._check_strangers, self.runtime["settle_time"])
 
     # -- start-up -------------------------------------------------------------------------------------
-    def _settle(self) -> None:
-        """Matching is seen by the writer first: give every reader time to match the writers too, and
-        check that no stranger publishes on the graph's topics (:mod:`multiamc_graph.strangers`); then start."""
-        settled = time.monotonic() + self.runtime["settle_time"]
+    def _check_strangers(self) -> None:
+        """Every reader has matched the writers (:mod:`multiamc_graph.settle`): check that no stranger publishes
+        on the graph's topics (:mod:`multiamc_graph.strangers`); then start."""
         check = StrangerCheck(self, self.get_namespace(), self.config.scheme, self.runtime["mode"],
                               self.resolve_topic_name, self.created, self.runtime["discovery_wait"])
 
         def start() -> bool:
             try:
-                if time.monotonic() < settled or not check.passed():
+                if not check.passed():
                     return False
             except StrangerFound as exc:
                 raise RunFailure(str(exc)) from None
             self._start()
             return True
-        self.poll_until(0.01, start)
+        if not start():
+            self.poll_until(0.01, start)
 
     def _start(self) -> None:
         self.pubs["y_history"].publish(Float64MultiArray(data=self.plant.past_outputs[0].tolist()))

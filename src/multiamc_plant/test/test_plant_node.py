@@ -7,6 +7,8 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 import yaml
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -41,8 +43,8 @@ def ros():
 class Loop:
     """Plays supervisor and controller: subscribes to y (twice), /clock (twice), y_history; answers y with u."""
 
-    def __init__(self, answer=None, y_subscriptions=2):
-        self.node = rclpy.create_node("controller")  # the graph's publisher of u, so no stranger
+    def __init__(self, answer=None, y_subscriptions=2, history=True, context=None):
+        self.node = rclpy.create_node("controller", context=context)  # the graph's publisher of u: no stranger
         qos = loop_qos()
         self.y, self.clock, self.history, self.sent = [], [], [], []
         self.answer = answer
@@ -52,9 +54,14 @@ class Loop:
                       for _ in range(y_subscriptions - 1)]
         self.subs += [self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(
             m.clock.sec * 1_000_000_000 + m.clock.nanosec), qos),
-            self.node.create_subscription(Clock, "/clock", lambda m: None, qos),
-            self.node.create_subscription(Float64MultiArray, "y_history",
-                                          lambda m: self.history.append(list(m.data)), qos)]
+            self.node.create_subscription(Clock, "/clock", lambda m: None, qos)]
+        if history:
+            self.subscribe_history(self.node)
+
+    def subscribe_history(self, node) -> None:
+        """The y_history reader, created by ``node``."""
+        self.subs.append(node.create_subscription(Float64MultiArray, "y_history",
+                                                  lambda m: self.history.append(list(m.data)), loop_qos()))
 
     def _on_y(self, msg):
         self.y.append(msg.data)
@@ -152,6 +159,74 @@ def test_plant_waits_for_its_subscribers_and_names_the_topic(ros):
     assert str(plant.outcome) == f"topic {NS}/y: 1 of 2 expected subscribers matched within 0.5 s"
     assert plant.outcome.exit_code == 3
     assert peer.y == [] and peer.history == []  # nothing was sent into the void
+
+
+class Participants:
+    """Further rclpy contexts on the harness's domain and namespace: each one a DDS participant of its own."""
+
+    def __init__(self):
+        self.contexts, self.nodes = [], []
+
+    def context(self):
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=HARNESS.domain, args=["--ros-args", "-r", f"__ns:={NS}"],
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.contexts.append(context)
+        return context
+
+    def node(self, name, context):
+        self.nodes.append(rclpy.create_node(name, context=context))
+        return self.nodes[-1]
+
+    def spin_until(self, nodes, condition, timeout: float = 20.0) -> bool:
+        """Spin nodes of several contexts, one executor each, until ``condition()`` or ``timeout`` s."""
+        executors = {}
+        for n in nodes:
+            executors.setdefault(n.context, SingleThreadedExecutor(context=n.context)).add_node(n)
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end:
+            for executor in executors.values():
+                executor.spin_once(timeout_sec=0.002)
+        for executor in executors.values():
+            executor.shutdown(timeout_sec=0)
+        return condition()
+
+    def close(self):
+        for n in self.nodes:
+            n.destroy_node()
+        for context in self.contexts:
+            rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def participants():
+    others = Participants()
+    yield others
+    others.close()
+
+
+@pytest.mark.parametrize("where", ["settled participant", "new participant"])
+def test_the_settle_is_counted_per_participant_from_its_first_reader(ros, participants, where):
+    """settle_time 2 s. The peer (a participant of its own) has had its y and /clock readers for longer when a
+    y_history reader comes, the plant's last: created by the same participant, it has matched the plant's
+    writers as it was created, and y_history comes at once; created by a participant new to the plant, it gets
+    the whole settle."""
+    ros("scenario.duration:=1.0", "settle_time:=2.0")
+    peer = Loop(lambda k: [0.0], history=False, context=participants.context())
+    plant = PlantNode()
+    participants.spin_until([plant, peer.node], lambda: False, timeout=2.5)
+    assert peer.y == []  # y_history's reader is missing: no start
+    late = peer.node if where == "settled participant" else participants.node("late", participants.context())
+    created = time.monotonic()
+    peer.subscribe_history(late)
+    assert participants.spin_until([plant, peer.node, late], lambda: peer.history)
+    waited = time.monotonic() - created
+    if where == "settled participant":
+        assert waited < 1.0
+    else:
+        assert waited >= 2.0
+    assert participants.spin_until([plant, peer.node, late], lambda: plant.done)
+    assert plant.outcome is None and len(peer.y) == 10
 
 
 def test_a_foreign_u_during_the_run_is_ignored_and_counted(ros):

@@ -67,6 +67,7 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
         "bag": str(graph.bag_path), "interrupted": graph.interrupts.interrupted,
         "steps_completed": graph.steps_completed(),
         "deadline_misses": report.get("deadline_misses"), "latency_ms": report.get("latency_ms"),
+        "path_latency_ms": report.get("path_latency_ms"),
         "steps_per_s": report.get("steps_per_s"), "plant": graph.plant, "node_start": graph.start_methods(),
     }
     for key in ("rms", "convergence_s", "switches", "final_sigma", "final_theta_sigma", "diverged"):
@@ -127,6 +128,10 @@ def print_summary(config, summary: dict, out: Path) -> None:
         print(f"  deadline misses                    : {summary['deadline_misses']}")
     if lat.get("p50") is not None:
         print(f"  y(k)→u(k) latency p50 / p99 / max  : {lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms")
+    path = summary.get("path_latency_ms") or {}
+    if path.get("p50") is not None:
+        print(f"    of it y(k) sent → u(k) sent      : {path['p50']:.2f} / {path['p99']:.2f} / {path['max']:.2f} ms "
+              f"(y → supervisor → β → controller)")
     if summary.get("startup_s") is not None:
         print(f"  start-up to first step, wall time  : {summary['startup_s']:.2f} s, {summary['wall_s']:.2f} s")
     rejected = {f"{n}/{t}": c for n, r in summary.get("rejected", {}).items() for t, c in r.items()}

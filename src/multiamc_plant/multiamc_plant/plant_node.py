@@ -44,8 +44,10 @@ class PlantNode(GraphNode):
         self.u_steps = SequenceSteps("u")
         self.subscription("u", self._on_u)
         self.inputs: dict[int, float] = {}  # step -> u(k), until it is applied
-        self.sent_at: dict[int, float] = {}  # step -> when y(k) was published, until its u(k) comes
-        self.latency = LatencyStats()
+        self.sent_at: dict[int, tuple[float, int]] = {}  # step -> when y(k) was published (perf_counter,
+        # time_ns), until its u(k) comes
+        self.latency = LatencyStats()  # y(k) published -> u(k) here: three deliveries (y, β, u)
+        self.path_latency = LatencyStats()  # y(k) published -> u(k) published (its source timestamp): y, β
         self.applied = 0.0  # the input last applied (held when u is late or rejected)
         self.next_step = 0  # the step whose y is published next
         self.misses = 0
@@ -89,7 +91,7 @@ class PlantNode(GraphNode):
         ran about a fifth slower)."""
         k = self.next_step
         y = float(self.plant.measure()[0])
-        self.sent_at[k] = time.perf_counter()
+        self.sent_at[k] = (time.perf_counter(), time.time_ns())
         self.sent_at.pop(k - LATE_WINDOW, None)  # a u that never came (a dead controller) is forgotten
         self.inputs.pop(k - LATE_WINDOW, None)  # a u that came after its tick (real-time) too
         self.pubs["y"].publish(Float64(data=float("nan") if k == self.runtime["inject_fault_at"] else y))
@@ -113,7 +115,8 @@ class PlantNode(GraphNode):
             return
         sent = self.sent_at.pop(k, None)
         if sent is not None:
-            self.latency.add(time.perf_counter() - sent)
+            self.latency.add(time.perf_counter() - sent[0])
+            self.path_latency.add((info["source_timestamp"] - sent[1]) * 1e-9)
         self.inputs[k] = msg.data
         if self.lockstep and k == self.next_step - 1:
             self._apply(k)
@@ -147,12 +150,14 @@ class PlantNode(GraphNode):
         self.finish()
 
     def report(self) -> dict:
-        """The run report: counts, wall time, y(k)→u(k) latency percentiles (ms, within 0.5 %)."""
+        """The run report: counts, wall time, y(k)→u(k) latency percentiles (ms, within 0.5 %): ``latency_ms``
+        until u(k) is here (three deliveries: y, β, u), ``path_latency_ms`` until u(k) was published (its DDS
+        source timestamp, the controller's wall clock: two deliveries, y and β; one host's clock assumed)."""
         steps = self.next_step
         wall = (self.ended or time.perf_counter()) - self.started if self.started else 0.0
         return {"mode": self.runtime["mode"], "steps": steps, "deadline_misses": self.misses, "wall_s": wall,
                 "steps_per_s": steps / wall if wall > 0 else None, "latency_ms": self.latency.summary(),
-                "latency_count": self.latency.count,
+                "latency_count": self.latency.count, "path_latency_ms": self.path_latency.summary(),
                 "rejected": dict(self.guard.rejected), "foreign": {"u": self.u_steps.foreign}}
 
 

@@ -121,6 +121,18 @@ def test_lockstep_plant_applies_each_u_before_the_next_step(ros):
     assert report["latency_count"] == 30 and 0 < report["latency_ms"]["p50"] <= report["latency_ms"]["max"]
 
 
+def test_the_latency_until_u_was_sent_is_measured_apart_from_its_delivery(ros):
+    """The peer takes 5 ms to answer y(k) and its u then needs a delivery more: path ≥ 5 ms, and ≤ the whole."""
+    ros("scenario.duration:=2.0")
+    peer = Loop(lambda k: (time.sleep(0.005), [0.0])[1])
+    plant = PlantNode()
+    assert spin_until([plant, peer.node], lambda: plant.done)
+    report = plant.report()
+    path, whole = report["path_latency_ms"], report["latency_ms"]
+    assert 5.0 <= path["p50"] <= whole["p50"] and path["max"] <= whole["max"]
+    assert whole["p50"] - path["p50"] < 5.0  # the delivery of u, not a second answer's time
+
+
 @pytest.mark.alone
 def test_realtime_plant_holds_a_late_u_and_counts_one_deadline_miss(ros):
     ros("scenario.duration:=1.0", "mode:=realtime")

@@ -7,7 +7,8 @@ numpy's exp/log/power (their SIMD paths round differently) and LAPACK are kept
 out of it. The helpers below are the only ways the loop combines several terms:
 
 - :func:`ordered_sum` and :func:`ordered_dot` add terms left to right;
-- :func:`exp` is a fixed polynomial after an exact range reduction;
+- :func:`exp` is a fixed polynomial after an exact range reduction (:func:`exp_of_float` the same in Python
+  floats, for one value);
 - :func:`solve` is Gaussian elimination with partial pivoting in a fixed order.
 
 Design-time values that enter the loop (controller coefficients, initial
@@ -41,6 +42,10 @@ _LN2_32_HI, _LN2_32_LO, _INV_LN2_32, _EXP2_TABLE = (np.array(c) for c in _decima
 # 1/n!, n = 6..0: the Taylor polynomial of e^r for |r| ≤ ln2/64 (truncation below 1e-17 relative)
 _EXP_COEFFICIENTS = tuple(np.array(1.0 / math.factorial(n)) for n in range(6, -1, -1))
 _EXP_LOWEST, _EXP_HIGHEST, _EXP_ZERO_BELOW = np.array(-709.0), np.array(709.7), np.array(-708.0)
+# the same constants as Python floats, for exp_of_float
+_LN2_32_HI_F, _LN2_32_LO_F, _INV_LN2_32_F = (float(c) for c in (_LN2_32_HI, _LN2_32_LO, _INV_LN2_32))
+_EXP2_TABLE_F = tuple(float(v) for v in _EXP2_TABLE)
+_EXP_COEFFICIENTS_F = tuple(float(c) for c in _EXP_COEFFICIENTS)
 _LOW_FIVE_BITS, _FIVE, _EXPONENT_BIAS, _MANTISSA_BITS = (np.array(v, dtype=np.int64) for v in (31, 5, 1023, 52))
 
 
@@ -107,6 +112,25 @@ def exp(x) -> np.ndarray:
     np.copyto(poly, np.inf, where=x > _EXP_HIGHEST)
     np.copyto(poly, 0.0, where=x < _EXP_ZERO_BELOW)
     return poly.reshape(shape)
+
+
+def exp_of_float(x: float) -> float:
+    """:func:`exp` of one Python float, in Python floats: the same operations in the same order, so the same
+    bits (a test checks), at a fraction of the cost of numpy's calls on a one-element array."""
+    if not x >= -708.0:  # also NaN, which stays NaN
+        return x if x != x else 0.0
+    if x > 709.7:
+        return math.inf
+    k = float(round(x * _INV_LN2_32_F))  # round half to even, as np.rint
+    r = (x - k * _LN2_32_HI_F) - k * _LN2_32_LO_F
+    poly = _EXP_COEFFICIENTS_F[0] * r
+    poly += _EXP_COEFFICIENTS_F[1]
+    for c in _EXP_COEFFICIENTS_F[2:]:
+        poly *= r
+        poly += c
+    whole = int(k)
+    poly *= _EXP2_TABLE_F[whole & 31]  # the low five bits, as int64's two's complement gives them
+    return poly * math.ldexp(1.0, whole >> 5)  # 2^m exactly: m >= -1022 here (x >= -708)
 
 
 def solve(matrix, rhs) -> tuple[np.ndarray, np.ndarray]:

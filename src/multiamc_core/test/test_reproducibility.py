@@ -329,16 +329,50 @@ def test_ordered_sum_adds_left_to_right_with_one_call_and_with_one_per_term():
     assert float(ordered_sum(terms[:, 0])) == expected[0]
 
 
-def test_the_mixer_gives_a_point_the_same_bits_alone_and_in_a_batch():
-    """``Mixer.weights`` takes exp of every bump for a few points and of the positive ones only for a batch:
-    the same bits either way, on the subsets' edges and outside Ω too."""
+#: Ten boxes that all overlap (ten positive bumps at most points): their sum's order shows in its bits.
+OVERLAPPING = (np.linspace(0.0, 0.9, 10)[:, None], np.linspace(1.0, 3.0, 10)[:, None])
+
+
+@pytest.mark.parametrize("name", ["two_cart", "two_cart_mass", "overlapping"])
+def test_the_mixer_gives_a_point_the_same_bits_alone_and_in_a_batch(name):
+    """``Mixer.weights`` of one point runs in Python floats; a few points take exp of every bump, a batch of the
+    positive ones only: the same bits all three ways, on the subsets' edges (where one point falls back to the
+    arrays), just inside and outside them, outside Ω and inside it."""
     from multiamc_core.mixer import SMALL_BATCH, Mixer
-    config = load_config(ROOT / "config" / "two_cart.yaml")
-    mixer = Mixer(config.lower, config.upper)
-    edges = np.concatenate([config.lower[:, 0], config.upper[:, 0]])
-    points = np.concatenate([edges, np.nextafter(edges, 0), np.nextafter(edges, 5), [-1.0, 0.0, 3.5, 9.0],
-                             np.random.default_rng(2).uniform(0.0, 4.0, 100)])[:, None]
-    assert points.size * config.lower.shape[0] > SMALL_BATCH >= config.lower.shape[0]
+    if name == "overlapping":
+        lower, upper = OVERLAPPING
+    else:
+        config = load_config(ROOT / "config" / f"{name}.yaml")
+        lower, upper = config.lower, config.upper
+    mixer = Mixer(lower, upper)
+    rng = np.random.default_rng(2)
+    p = lower.shape[1]
+    edges = np.concatenate([lower, upper])  # (2N, p): every box's corners' coordinates
+    near = [np.nextafter(edges, -np.inf), np.nextafter(edges, np.inf)]
+    inside = rng.uniform(lower.min(axis=0), upper.max(axis=0), (100, p))
+    points = np.concatenate([edges, *near, inside, edges[::-1] * 0.5 + inside[:edges.shape[0]] * 0.5,
+                             np.full((1, p), -1.0), np.full((1, p), 9.0)])
+    if p == 2:  # one coordinate on an edge, the other inside
+        points = np.concatenate([points, np.column_stack([edges[:, 0], inside[:edges.shape[0], 1]])])
+    assert points.shape[0] * lower.shape[0] > SMALL_BATCH >= lower.shape[0]
     batch = mixer.weights(points)
+    few = mixer.weights(points[:2])
+    assert few.tobytes() == batch[:2].tobytes()
     for point, beta in zip(points, batch):
         assert mixer.weights(point[None]).tobytes() == beta.tobytes()
+        assert mixer.weights(point).tobytes() == beta.tobytes()
+
+
+def test_exp_of_a_float_gives_the_bits_of_exp_of_an_array():
+    """``exp_of_float`` (Python floats) against ``exp`` (numpy): every bit, over its whole range, at its limits
+    (the underflow to 0 below -708, inf above 709.7), at the ties of its range reduction and at ±inf and NaN."""
+    from multiamc_core.arithmetic import exp, exp_of_float
+    rng = np.random.default_rng(7)
+    ties = (np.arange(-32_000, 32_000, 37) + 0.5) * (np.log(2) / 32)  # k·ln2/32 halfway: np.rint's ties
+    limits = np.array([-708.0, -709.0, -709.5, -750.0, 709.7, 709.0, 710.0, 0.0, -0.0, 1e-300, -5e-324,
+                       -np.inf, np.inf, np.nan])
+    x = np.concatenate([rng.uniform(-760.0, 720.0, 20_000), rng.normal(0.0, 3.0, 20_000), ties, limits,
+                        np.nextafter(limits[:6], 0.0), np.nextafter(limits[:6], -np.inf)])
+    expected = exp(x)
+    got = np.array([exp_of_float(float(v)) for v in x])
+    assert got.view(np.int64).tolist() == expected.view(np.int64).tolist()

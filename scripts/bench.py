@@ -231,8 +231,9 @@ def bench_command(repeats: int) -> list[str]:
 
 def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep_repeats: int) -> list[str]:
     lines = ["## Node graph (separate rclpy processes, Fast DDS on this host, recording on)", "",
-             "| run | steps | wall | steps/s | start-up to first step | deadline misses | y→u latency p50 / p99 / max (ms) |",
-             "|---|---|---|---|---|---|---|"]
+             "| run | steps | wall | steps/s | start-up to first step | deadline misses | y→u latency p50 / p99 / max "
+             "(ms), u at the plant | of it y sent → u sent, p50 / p99 (ms) |",
+             "|---|---|---|---|---|---|---|---|"]
     runs = [(f"lock-step, 1,000 steps (run {i + 1} of {lockstep_repeats})", "lockstep", {})
             for i in range(lockstep_repeats)]
     runs += [(f"real-time Ts = 0.1 s, {realtime_s:g} s", "realtime", {"scenario.duration": realtime_s}),
@@ -245,22 +246,23 @@ def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep
         print(f"bench: {label} ...", file=sys.stderr, flush=True)
         result = _graph(config, overrides, mode, 150 + i % 50)
         rep = result.plant_report
-        lat = rep["latency_ms"]
+        lat, path = rep["latency_ms"], rep["path_latency_ms"]
         lines.append(f"| {label} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
                      f"{result.startup_s:.2f} s | {rep['deadline_misses']} | "
-                     f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} |")
+                     f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} | {path['p50']:.2f} / {path['p99']:.2f} |")
     from ring_bench import ring_rounds_per_s
     round_ms = 1e3 / ring_rounds_per_s(2000, domain_id=149)
     two_hops = 2 / 3 * round_ms  # ms: y → supervisor → controller is two hops
     lines += ["", f"The ring's two-hop time, measured right after: **{two_hops:.2f} ms** (2/3 of its round). Goals: "
               f"start-up ≤ 1.5 s; real-time at 10 ms: 0 misses, p50 ≤ {2 * two_hops:.2f} ms (2×) and "
               f"p99 ≤ {4 * two_hops:.2f} ms (4×); at 0.1 s: 0 misses."]
-    if fast_realtime_s > 0:  # lat: the 10 ms run's, the last
-        lines.append(f"The plant's y(k)→u(k) is taken where u(k) arrives, so it spans three deliveries (y to the "
-                     f"supervisor, β to the controller, u to the plant), as many as the ring's round of "
-                     f"{round_ms:.2f} ms: at 10 ms its p50 / p99 are {lat['p50'] / round_ms:.1f}× / "
-                     f"{lat['p99'] / round_ms:.1f}× that round, {lat['p50'] / two_hops:.1f}× / "
-                     f"{lat['p99'] / two_hops:.1f}× the two hops.")
+    if fast_realtime_s > 0:  # lat, path: the 10 ms run's, the last
+        lines.append(f"At 10 ms, y(k) sent → u(k) sent (u's source timestamp: y → supervisor → β → controller, "
+                     f"two deliveries) has p50 / p99 {path['p50'] / two_hops:.2f}× / {path['p99'] / two_hops:.2f}× "
+                     f"the ring's two hops. The plant's y(k)→u(k), taken where u(k) arrives, spans three "
+                     f"deliveries (u to the plant too), as many as the ring's round of {round_ms:.2f} ms: its "
+                     f"p50 / p99 are {lat['p50'] / round_ms:.2f}× / {lat['p99'] / round_ms:.2f}× that round, "
+                     f"{lat['p50'] / two_hops:.2f}× / {lat['p99'] / two_hops:.2f}× the two hops.")
     return lines + [""]
 
 

@@ -29,7 +29,7 @@ from .executors import MessageAndInfo, make_executor
 from .guard import InputGuard
 from .environment import PARENT_ENV, STOP_SIGNALS, EnvironmentProblem, environment_domain_id, middleware_defaults
 from .parameters import UsageError, command_line_parameters, process_parameters, scenario_configuration, use_sim_time
-from .settle import ReaderSettle, participant_of
+from .settle import UNLISTED, ReaderSettle, participant_of
 from .strangers import node_names
 from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_count
 
@@ -154,16 +154,17 @@ class GraphNode(Node):
         settle = ReaderSettle(settle_s)
         told = False
 
-        def settled() -> bool:
+        def settled(matched: bool) -> bool:
             listed = [self.get_subscriptions_info_by_topic(p.topic_name) for p, _ in expected]
             readers = [participant_of(info) for infos in listed for info in infos]
-            return settle.settled(time.monotonic(), readers) and all(
-                len(infos) >= c for infos, (_, c) in zip(listed, expected))
+            if matched and any(len(infos) < c for infos, (_, c) in zip(listed, expected)):
+                readers.append(UNLISTED)  # matched, not in the graph API yet: the whole wait, from now
+            return settle.settled(time.monotonic(), readers)
 
         def check() -> bool:
             nonlocal told
             missing = [(p, c) for p, c in expected if p.get_subscription_count() < c]
-            ready = settle_s <= 0 or settled()  # noted at every poll, matched or not
+            ready = settle_s <= 0 or settled(not missing)  # noted at every poll, matched or not
             if not missing:
                 if ready:
                     then()

@@ -14,6 +14,10 @@ participant that comes late still gets the whole wait.
 """
 from __future__ import annotations
 
+#: Stands for the readers a writer has matched that the graph API does not list yet: settled like a participant
+#: seen for the first time when that was first noticed.
+UNLISTED = b"unlisted"
+
 
 def participant_of(info) -> bytes:
     """The participant of a graph-API endpoint info: its GUID prefix, the first 12 bytes of the endpoint's gid

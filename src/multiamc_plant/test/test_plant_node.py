@@ -121,6 +121,19 @@ def test_lockstep_plant_applies_each_u_before_the_next_step(ros):
     assert report["latency_count"] == 30 and 0 < report["latency_ms"]["p50"] <= report["latency_ms"]["max"]
 
 
+def test_readers_the_graph_api_does_not_list_get_the_whole_settle(ros):
+    """Matched, but not (yet) in the graph API: the settle still runs, from the match, and then the run starts."""
+    ros("scenario.duration:=1.0", "settle_time:=1.0", "discovery_wait:=0.0")
+    peer = Loop(lambda k: [0.0])
+    plant = PlantNode()
+    plant.get_subscriptions_info_by_topic = lambda topic: []
+    created = time.monotonic()
+    assert spin_until([plant, peer.node], lambda: peer.history)
+    assert time.monotonic() - created >= 1.0
+    assert spin_until([plant, peer.node], lambda: plant.done)
+    assert plant.outcome is None and len(peer.y) == 10
+
+
 def test_the_latency_until_u_was_sent_is_measured_apart_from_its_delivery(ros):
     """The peer takes 5 ms to answer y(k) and its u then needs a delivery more: path ≥ 5 ms, and ≤ the whole."""
     ros("scenario.duration:=2.0")

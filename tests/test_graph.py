@@ -103,6 +103,9 @@ def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, t
     assert report["mode"] == "realtime" and report["steps"] == 30
     assert report["wall_s"] >= 2.85  # 30 ticks of 0.1 s
     assert report["deadline_misses"] >= 0 and report["latency_ms"]["p50"] > 0
+    # until u(k) was sent: a part of the way to the plant, one host's clock for both ends
+    assert 0 < report["path_latency_ms"]["p50"] <= report["latency_ms"]["p50"]
+    assert report["path_latency_ms"]["max"] <= report["latency_ms"]["max"]
     assert len(result.recording.values["y"]) == 30
     assert "/clock" not in result.recording.values  # sim time is lock-step only
 

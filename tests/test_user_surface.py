@@ -133,6 +133,7 @@ def test_an_out_folder_with_hash_colon_quotes_and_accents_holds_every_output(thr
     out = three_graphs["outs"]["A"]
     s = summary(out)
     assert s["deadline_misses"] == 0 and s["latency_ms"]["p50"] > 0  # the plant's report was found
+    assert 0 < s["path_latency_ms"]["p50"] <= s["latency_ms"]["p50"]
     for name in ("plant", "supervisor", "controller"):
         assert json.loads((out / f"{name}_report.json").read_text())["steps"] == 400
     assert not list(out.parent.glob("a17*_report.json")) and not (out.parent / "a17").exists()

@@ -55,6 +55,7 @@ class RclpyHarness:
         self.config, self.namespace, self.extra = config, namespace, extra
         self.domain = None
         self._spun = []
+        self._contexts = []  # further contexts (participants) since init
 
     def init(self, *params: str) -> None:
         """rclpy.init as ``<node> --ros-args --params-file CONFIG -r __ns:=NS -p ...`` on a fresh domain."""
@@ -65,21 +66,35 @@ class RclpyHarness:
         self.domain = next_domain()
         rclpy.init(args=args, domain_id=self.domain, signal_handler_options=SignalHandlerOptions.NO)
 
+    def context(self):
+        """A further rclpy context on this init's domain and namespace: a DDS participant of its own, shut down
+        by :meth:`close` after its nodes."""
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=self.domain, args=["--ros-args", "-r", f"__ns:={self.namespace}"],
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self._contexts.append(context)
+        return context
+
     def spin_until(self, nodes, condition, timeout: float = 20.0) -> bool:
-        """Spin ``nodes`` until ``condition()`` holds or ``timeout`` s pass; return ``condition()``."""
-        executor = SingleThreadedExecutor()
+        """Spin ``nodes`` (one executor per context) until ``condition()`` holds or ``timeout`` s pass; return
+        ``condition()``."""
+        executors = {}
         for n in nodes:
-            executor.add_node(n)
+            executors.setdefault(n.context, SingleThreadedExecutor(context=n.context)).add_node(n)
             if n not in self._spun:
                 self._spun.append(n)
         end = time.monotonic() + timeout
         while not condition() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.01)
-        executor.shutdown(timeout_sec=0)
+            for executor in executors.values():
+                executor.spin_once(timeout_sec=0.01 / len(executors))
+        for executor in executors.values():
+            executor.shutdown(timeout_sec=0)
         return condition()
 
     def close(self) -> None:
-        """Destroy every node spun since init and shut rclpy down."""
+        """Destroy every node spun since init and shut rclpy down, the further contexts too."""
         while self._spun:
             self._spun.pop().destroy_node()
+        while self._contexts:
+            rclpy.try_shutdown(context=self._contexts.pop())
         rclpy.try_shutdown()

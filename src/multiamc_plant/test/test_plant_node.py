@@ -7,8 +7,6 @@ import time
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 import yaml
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -186,71 +184,27 @@ def test_plant_waits_for_its_subscribers_and_names_the_topic(ros):
     assert peer.y == [] and peer.history == []  # nothing was sent into the void
 
 
-class Participants:
-    """Further rclpy contexts on the harness's domain and namespace: each one a DDS participant of its own."""
-
-    def __init__(self):
-        self.contexts, self.nodes = [], []
-
-    def context(self):
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=HARNESS.domain, args=["--ros-args", "-r", f"__ns:={NS}"],
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.contexts.append(context)
-        return context
-
-    def node(self, name, context):
-        self.nodes.append(rclpy.create_node(name, context=context))
-        return self.nodes[-1]
-
-    def spin_until(self, nodes, condition, timeout: float = 20.0) -> bool:
-        """Spin nodes of several contexts, one executor each, until ``condition()`` or ``timeout`` s."""
-        executors = {}
-        for n in nodes:
-            executors.setdefault(n.context, SingleThreadedExecutor(context=n.context)).add_node(n)
-        end = time.monotonic() + timeout
-        while not condition() and time.monotonic() < end:
-            for executor in executors.values():
-                executor.spin_once(timeout_sec=0.002)
-        for executor in executors.values():
-            executor.shutdown(timeout_sec=0)
-        return condition()
-
-    def close(self):
-        for n in self.nodes:
-            n.destroy_node()
-        for context in self.contexts:
-            rclpy.try_shutdown(context=context)
-
-
-@pytest.fixture
-def participants():
-    others = Participants()
-    yield others
-    others.close()
-
-
 @pytest.mark.parametrize("where", ["settled participant", "new participant"])
-def test_the_settle_is_counted_per_participant_from_its_first_reader(ros, participants, where):
+def test_the_settle_is_counted_per_participant_from_its_first_reader(ros, where):
     """settle_time 2 s. The peer (a participant of its own) has had its y and /clock readers for longer when a
     y_history reader comes, the plant's last: created by the same participant, it has matched the plant's
     writers as it was created, and y_history comes at once; created by a participant new to the plant, it gets
     the whole settle."""
     ros("scenario.duration:=1.0", "settle_time:=2.0")
-    peer = Loop(lambda k: [0.0], history=False, context=participants.context())
+    peer = Loop(lambda k: [0.0], history=False, context=HARNESS.context())
     plant = PlantNode()
-    participants.spin_until([plant, peer.node], lambda: False, timeout=2.5)
+    spin_until([plant, peer.node], lambda: False, timeout=2.5)
     assert peer.y == []  # y_history's reader is missing: no start
-    late = peer.node if where == "settled participant" else participants.node("late", participants.context())
+    late = peer.node if where == "settled participant" else rclpy.create_node("late", context=HARNESS.context())
     created = time.monotonic()
     peer.subscribe_history(late)
-    assert participants.spin_until([plant, peer.node, late], lambda: peer.history)
+    assert spin_until([plant, peer.node, late], lambda: peer.history)
     waited = time.monotonic() - created
     if where == "settled participant":
         assert waited < 1.0
     else:
         assert waited >= 2.0
-    assert participants.spin_until([plant, peer.node, late], lambda: plant.done)
+    assert spin_until([plant, peer.node, late], lambda: plant.done)
     assert plant.outcome is None and len(peer.y) == 10
 
 

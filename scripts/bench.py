@@ -6,13 +6,14 @@ steps), batched as scripts/monte_carlo.py runs them, and in the same run the
 same work through a straightforward loop over single runs of the same core
 objects (timed on a sample of runs; steps/s compared). Graph: lock-step
 steps/s over 1,000-step runs with all nodes and recording, each beside a
-minimal 3-process rclpy ring (scripts/ring_bench.py) in the same run, so the
-ratio is measured side by side; the CPU time per step of each process beside
+minimal 3-process rclpy ring (scripts/ring_bench.py) on either executor in
+the same run, so the ratio is measured side by side; the CPU time per step of each process beside
 the ring's per round (``--part cpu``; a short and a long run, so start-up
 cancels out); start-up time to the first step; the whole
 command `run_graph.py --duration 10` (bag and summary; the figures are drawn
 after it returns); real-time runs at
-Ts = 0.1 s and 10 ms with deadline misses and y→u latency; lock-step steps/s
+Ts = 0.1 s and 10 ms with deadline misses and y→u latency, the 10 ms run's
+beside the ring's two hops, unpaced and paced at 10 ms; lock-step steps/s
 without and with a live viewer (--foxglove), one that reads everything and one
 that reads nothing. Writes results/bench.md.
 """
@@ -127,21 +128,31 @@ def bench_viewer(config_path, repeats: int) -> list[str]:
 
 
 def bench_ring(config_path, repeats: int) -> list[str]:
-    """Lock-step graph steps/s beside the bare rclpy ring, alternated in one run."""
+    """Lock-step graph steps/s beside the bare rclpy ring on either executor, alternated in one run."""
     from ring_bench import ring_rounds_per_s
     config = _cli.load_config_or_exit(config_path)
     lines = ["## Lock-step graph against a bare rclpy ring (alternated, same run)", "",
-             "| pair | graph steps/s (1,000 steps, recording on) | ring rounds/s (2,000 rounds) | graph / ring |",
-             "|---|---|---|---|"]
-    ratios = []
+             "| pair | graph steps/s (1,000 steps, recording on) | ring rounds/s (2,000 rounds), SingleThreadedExecutor "
+             "| ring, EventsExecutor | graph / ring (single) | graph / ring (events) |",
+             "|---|---|---|---|---|---|"]
+    ratios, events_ratios = [], []
     for i in range(repeats):
-        print(f"bench: ring and lock-step graph, pair {i + 1} of {repeats} ...", file=sys.stderr, flush=True)
+        print(f"bench: rings and lock-step graph, pair {i + 1} of {repeats} ...", file=sys.stderr, flush=True)
         ring = ring_rounds_per_s(2000, domain_id=120 + i)
         graph = _graph(config, {}, "lockstep", 130 + i).plant_report["steps_per_s"]
+        events = ring_rounds_per_s(2000, domain_id=125 + i, executor="events")
         ratios.append(graph / ring)
-        lines.append(f"| {i + 1} | {graph:,.0f} | {ring:,.0f} | {graph / ring:.2f} |")
-    lines += ["", f"Median graph / ring: **{sorted(ratios)[len(ratios) // 2]:.2f}** (goal ≥ 0.5).", ""]
+        events_ratios.append(graph / events)
+        lines.append(f"| {i + 1} | {graph:,.0f} | {ring:,.0f} | {events:,.0f} | {graph / ring:.2f} | "
+                     f"{graph / events:.2f} |")
+    lines += ["", f"Median graph / ring: **{_median(ratios):.2f}** against the ring on the SingleThreadedExecutor "
+              f"(goal ≥ 0.5, set when the graph spun with that executor too); {_median(events_ratios):.2f} against "
+              f"the ring on the EventsExecutor, which the graph's nodes now use.", ""]
     return lines
+
+
+def _median(values: list[float]) -> float:
+    return sorted(values)[len(values) // 2]
 
 
 def _graph_cpu(config_path, seconds: float, domain: int) -> dict[str, float]:
@@ -250,20 +261,38 @@ def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep
         lines.append(f"| {label} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
                      f"{result.startup_s:.2f} s | {rep['deadline_misses']} | "
                      f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} | {path['p50']:.2f} / {path['p99']:.2f} |")
-    from ring_bench import ring_rounds_per_s
+    lines += ["", "Goals: start-up ≤ 1.5 s; real time at 0.1 s and at 10 ms: 0 misses; at 10 ms the path y sent → "
+              "u sent: p50 ≤ 2× and p99 ≤ 4× the ring's two hops (below)."]
+    return lines + [""] + (_realtime_yardsticks(lat, path, fast_realtime_s) if fast_realtime_s > 0 else [])
+
+
+def _realtime_yardsticks(lat: dict, path: dict, seconds: float) -> list[str]:
+    """The 10 ms run's latencies (``lat``: y(k)→u(k) at the plant, ``path``: y sent → u sent) beside the bare ring's
+    two hops, measured right after: unpaced on the SingleThreadedExecutor (the issue's yardstick), and paced at
+    10 ms for as long as the run on either executor (every process sleeps between rounds, as the graph's do)."""
+    from ring_bench import ring_rounds_per_s, run_ring
+    print("bench: the rings' two hops, unpaced and paced at 10 ms ...", file=sys.stderr, flush=True)
     round_ms = 1e3 / ring_rounds_per_s(2000, domain_id=149)
     two_hops = 2 / 3 * round_ms  # ms: y → supervisor → controller is two hops
-    lines += ["", f"The ring's two-hop time, measured right after: **{two_hops:.2f} ms** (2/3 of its round). Goals: "
-              f"start-up ≤ 1.5 s; real-time at 10 ms: 0 misses, p50 ≤ {2 * two_hops:.2f} ms (2×) and "
-              f"p99 ≤ {4 * two_hops:.2f} ms (4×); at 0.1 s: 0 misses."]
-    if fast_realtime_s > 0:  # lat, path: the 10 ms run's, the last
-        lines.append(f"At 10 ms, y(k) sent → u(k) sent (u's source timestamp: y → supervisor → β → controller, "
-                     f"two deliveries) has p50 / p99 {path['p50'] / two_hops:.2f}× / {path['p99'] / two_hops:.2f}× "
-                     f"the ring's two hops. The plant's y(k)→u(k), taken where u(k) arrives, spans three "
-                     f"deliveries (u to the plant too), as many as the ring's round of {round_ms:.2f} ms: its "
-                     f"p50 / p99 are {lat['p50'] / round_ms:.2f}× / {lat['p99'] / round_ms:.2f}× that round, "
-                     f"{lat['p50'] / two_hops:.2f}× / {lat['p99'] / two_hops:.2f}× the two hops.")
-    return lines + [""]
+    paced = {kind: run_ring(round(seconds * 100), 147 - j, executor=kind, period=0.01).two_hops_ms
+             for j, kind in enumerate(("single", "events"))}
+    lines = ["### Real time at 10 ms against the bare ring's two hops", "",
+             "y sent → u sent (y → supervisor → β → controller, two deliveries: u's DDS source timestamp less the "
+             "plant's clock before it published y) beside the ring's two hops, each ring measured right after the "
+             "graph's run.", "",
+             "| yardstick | two hops p50 / p99 (ms) | the graph's path p50 / p99, as multiples of the two hops' p50 "
+             "(goal ≤ 2× / ≤ 4×) |", "|---|---|---|"]
+    rows = [("unpaced ring, SingleThreadedExecutor: 2/3 of its mean round (the issue's yardstick)", two_hops, None)]
+    rows += [(f"ring paced at 10 ms, {name}, {round(seconds * 100):,} rounds", paced[kind]["p50"], paced[kind]["p99"])
+             for kind, name in (("single", "SingleThreadedExecutor"), ("events", "EventsExecutor (the graph's)"))]
+    for label, p50, p99 in rows:
+        spread = f"{p50:.2f} / {p99:.2f}" if p99 is not None else f"{p50:.2f} (a mean)"
+        lines.append(f"| {label} | {spread} | {path['p50'] / p50:.2f}× / {path['p99'] / p50:.2f}× |")
+    lines += ["", f"The graph's path: p50 / p99 {path['p50']:.2f} / {path['p99']:.2f} ms. The plant's y(k)→u(k), "
+              f"taken where u(k) arrives, spans three deliveries (u to the plant too), as many as the unpaced ring's "
+              f"round of {round_ms:.2f} ms: its p50 / p99 are {lat['p50'] / round_ms:.2f}× / "
+              f"{lat['p99'] / round_ms:.2f}× that round.", ""]
+    return lines
 
 
 def main(argv=None) -> int:

@@ -8,7 +8,14 @@ run in their own ROS_DOMAIN_ID and namespace with
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. After matching and a short warm-up the
 plant times ROUNDS round trips and reports rounds/s.
 
-  ring_bench.py [--rounds N] [--executor single|events|both] [--domain-id D]
+  ring_bench.py [--rounds N] [--executor single|events|both] [--domain-id D] [--period S]
+
+With ``--period S`` the ring is paced as the graph runs in real time: after the
+warm-up the plant sends one token every S seconds (a timer on the steady
+clock), so every process sleeps between rounds, and it reports the two hops
+of each round, token sent → the controller's write of it (that sample's DDS
+source timestamp, on the host's CLOCK_REALTIME as the plant's send time),
+the path the graph's plant reports as ``path_latency_ms``.
 
 ``--executor both`` runs the SingleThreadedExecutor ring and the
 EventsExecutor ring alternately (three of each) in one run and prints their
@@ -72,6 +79,12 @@ class RingResult:
     match_s: float = 0.0  # plant: from its start to the whole chain being matched
     warmup_s: float = 0.0
     replaced_tokens: int = 0
+    period_s: float | None = None  # paced: one token every period_s; None: the next as the last comes back
+    # paced: token sent → the controller's write, p50 / p90 / p99 / max in ms (multiamc_graph.latency, as the
+    # graph's plant reports its path), over ``timed`` rounds; ``late``: tokens not back by the next tick (not timed)
+    two_hops_ms: dict | None = None
+    timed: int = 0
+    late: int = 0
 
     @property
     def rounds_per_s(self) -> float:
@@ -84,7 +97,8 @@ class _Stop(Exception):
     """Raised in a node's loop when it must end (signal, parent gone, deadline)."""
 
 
-def _node_main(role: str, namespace: str, rounds: int, warmup: int, executor_kind: str, deadline: float) -> int:
+def _node_main(role: str, namespace: str, rounds: int, warmup: int, executor_kind: str, deadline: float,
+               period: float | None = None) -> int:
     stop = {"signal": None}
 
     def on_signal(signum, _frame):
@@ -108,7 +122,7 @@ def _node_main(role: str, namespace: str, rounds: int, warmup: int, executor_kin
             from rclpy.executors import SingleThreadedExecutor
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        return _run_node(role, node, executor, rounds, warmup, spin_guard(stop, parent, deadline))
+        return _run_node(role, node, executor, rounds, warmup, spin_guard(stop, parent, deadline), period)
     except _Stop as why:
         print(f"ring {role}: stopped ({why})", file=sys.stderr)
         return 0 if stop["signal"] is not None else 3
@@ -132,7 +146,7 @@ def spin_guard(stop: dict, parent: int, deadline: float):
     return check
 
 
-def _run_node(role: str, node, executor, rounds: int, warmup: int, check) -> int:
+def _run_node(role: str, node, executor, rounds: int, warmup: int, check, period: float | None) -> int:
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
@@ -150,7 +164,7 @@ def _run_node(role: str, node, executor, rounds: int, warmup: int, check) -> int
     # start; the controller listens once its publisher reaches the plant, the supervisor once
     # its publisher reaches the controller. So when the plant's publisher has matched, every hop has.
     if role == "plant":
-        result = _plant(node, qos, Float64, spin, rounds, warmup)
+        result = _plant(node, qos, Float64, spin, rounds, warmup, period)
         print(json.dumps(result), flush=True)
         return 0
     publisher = node.create_publisher(Float64, speak, qos)
@@ -172,28 +186,53 @@ def _run_node(role: str, node, executor, rounds: int, warmup: int, check) -> int
     return 0
 
 
-def _plant(node, qos, Float64, spin, rounds: int, warmup: int) -> dict:
+def _plant(node, qos, Float64, spin, rounds: int, warmup: int, period: float | None) -> dict:
+    """The ring's plant: a warm-up, then ``rounds`` timed rounds, each sent as the last comes back or, paced, one
+    every ``period`` s; then the STOP token."""
     start = time.perf_counter()
     listen, speak = HOPS["plant"]
-    ring = {"expect": None, "back": 0, "stale": 0, "t_back": 0.0}
+    from multiamc_graph.latency import LatencyStats
+    two_hops = LatencyStats()
+    ring = {"expect": None, "back": 0, "stale": 0, "t_back": 0.0, "sent_ns": 0, "late": 0}
 
-    def on_token(msg):
+    def send(value: float) -> None:
+        ring["expect"] = value
+        ring["sent_ns"] = time.time_ns()
+        publisher.publish(Float64(data=value))
+
+    def on_token(msg, info):
         if msg.data == STOP:
             ring["stopped"] = True
         elif msg.data == ring["expect"]:
+            ring["expect"] = None
             ring["back"] += 1
             ring["t_back"] = time.perf_counter()
-            nxt = msg.data + 1.0
-            if ring["back"] < warmup + rounds:
-                ring["expect"] = nxt
-                if ring["back"] == warmup:
-                    ring["t0"] = time.perf_counter()
-                publisher.publish(Float64(data=nxt))
+            if ring["back"] > warmup and period is not None:
+                two_hops.add((info["source_timestamp"] - ring["sent_ns"]) * 1e-9)
+            if ring["back"] == warmup:
+                ring["t0"] = time.perf_counter()
+            if ring["back"] < warmup + rounds and (period is None or ring["back"] < warmup):
+                send(msg.data + 1.0)
         else:
             ring["stale"] += 1
 
-    node.create_subscription(Float64, listen, on_token, qos)
+    def tick():  # paced: the next token, after the warm-up; one not back by now is counted late and dropped
+        if ring["back"] < warmup or ring["back"] + ring["late"] >= warmup + rounds:
+            return
+        if ring["expect"] is not None:
+            ring["late"] += 1
+            ring["t_back"] = time.perf_counter()  # the round's end, for the ring's duration
+            ring["expect"] = None  # it will come back stale
+            if ring["back"] + ring["late"] >= warmup + rounds:
+                return
+        send(float(warmup + ring["back"] + ring["late"]) + 0.5)  # never a value of the warm-up's tokens
+
+    from multiamc_graph.executors import MessageAndInfo  # (msg, info) under either executor
+    node.create_subscription(Float64, listen, MessageAndInfo(on_token), qos)
     publisher = node.create_publisher(Float64, speak, qos)
+    if period is not None:
+        from rclpy.clock import Clock, ClockType
+        node.create_timer(period, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
     while publisher.get_subscription_count() < 1:
         spin()
     matched = time.perf_counter()
@@ -201,24 +240,23 @@ def _plant(node, qos, Float64, spin, rounds: int, warmup: int) -> dict:
     # one (a sample sent while a reader had not yet matched its writer can take a while to arrive)
     replaced = 0
     token = 0.0
-    ring["expect"] = token
+    send(token)
     sent = time.perf_counter()
-    publisher.publish(Float64(data=token))
-    while ring["back"] < warmup + rounds:
+    while ring["back"] + ring["late"] < warmup + rounds:
         spin()
         if ring["back"] == 0 and time.perf_counter() - sent > RESEND_S:
             token -= 1e6  # a fresh value that no stale token can carry
-            ring["expect"] = token
             replaced += 1
             sent = time.perf_counter()
-            publisher.publish(Float64(data=token))
+            send(token)
     seconds = ring["t_back"] - ring["t0"]
     publisher.publish(Float64(data=STOP))
     end = time.monotonic() + 2.0
     while not ring.get("stopped") and time.monotonic() < end:  # STOP comes back once both others forwarded it
         spin()
     return {"rounds": rounds, "seconds": seconds, "match_s": matched - start,
-            "warmup_s": ring["t0"] - matched, "replaced_tokens": replaced}
+            "warmup_s": ring["t0"] - matched, "replaced_tokens": replaced,
+            "two_hops_ms": two_hops.summary(), "timed": two_hops.count, "late": ring["late"]}
 
 
 # --- the parent ---------------------------------------------------------------------------------
@@ -263,8 +301,11 @@ def _tail(path: Path, lines: int = 5) -> str:
 
 
 def run_ring(rounds: int = 2000, domain_id: int | None = None, *, executor: str = "single",
-             warmup: int | None = None, timeout_s: float = 60.0) -> RingResult:
+             warmup: int | None = None, timeout_s: float = 60.0, period: float | None = None) -> RingResult:
     """Start the three processes, time ``rounds`` round trips after a warm-up, stop and reap them.
+
+    With ``period`` (seconds) the rounds are paced, one every ``period``, and the result has each round's two
+    hops (``two_hops_ms``); ``timeout_s`` is then allowed on top of the rounds' own ``rounds × period``.
 
     Raises
     ------
@@ -275,6 +316,8 @@ def run_ring(rounds: int = 2000, domain_id: int | None = None, *, executor: str 
         raise ValueError("rounds must be >= 1")
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}")
+    if period is not None and not (math.isfinite(period) and period > 0):
+        raise ValueError(f"period must be a positive number of seconds, got {period!r}")
     warmup = max(50, rounds // 10) if warmup is None else warmup
     if warmup < 1:
         raise ValueError("warm-up must be at least one round")
@@ -283,7 +326,7 @@ def run_ring(rounds: int = 2000, domain_id: int | None = None, *, executor: str 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     env.pop("ROS_STATIC_PEERS", None)
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
-    deadline = time.time() + timeout_s
+    deadline = time.time() + timeout_s + (rounds * period if period else 0.0)
     procs: list[subprocess.Popen] = []
     with tempfile.TemporaryDirectory(prefix="ring-bench-") as tmp:
         logs = {role: Path(tmp) / f"{role}.err" for role in ROLES}
@@ -294,7 +337,7 @@ def run_ring(rounds: int = 2000, domain_id: int | None = None, *, executor: str 
                     procs.append(subprocess.Popen(
                         [sys.executable, str(Path(__file__).resolve()), "--role", role, "--namespace", namespace,
                          "--rounds", str(rounds), "--warmup", str(warmup), "--executor", executor,
-                         "--deadline", repr(deadline)],
+                         "--deadline", repr(deadline)] + (["--period", repr(period)] if period else []),
                         stdin=subprocess.DEVNULL, stdout=so, stderr=err, env=env, start_new_session=True))
             by_role = dict(zip(("controller", "supervisor", "plant"), procs))
             pids = [p.pid for p in procs]
@@ -329,13 +372,24 @@ def run_ring(rounds: int = 2000, domain_id: int | None = None, *, executor: str 
     if not (report["seconds"] > 0 and math.isfinite(report["seconds"])):
         raise RingBenchError(f"ring timing is not positive: {report['seconds']!r}")
     return RingResult(rounds, report["seconds"], executor, domain, pids, report["match_s"], report["warmup_s"],
-                      report["replaced_tokens"])
+                      report["replaced_tokens"], period, report["two_hops_ms"] if period else None, report["timed"],
+                      report["late"])
 
 
 def ring_rounds_per_s(rounds: int = 2000, domain_id: int | None = None, *, executor: str = "single",
                       timeout_s: float = 60.0) -> float:
     """Round trips per second of the 3-process rclpy ring (see :func:`run_ring`)."""
     return run_ring(rounds, domain_id, executor=executor, timeout_s=timeout_s).rounds_per_s
+
+
+def describe(r: RingResult) -> str:
+    """One line on a ring's result."""
+    where = f"matched after {r.match_s:.2f} s, warm-up {r.warmup_s:.2f} s, domain {r.domain_id}"
+    if r.period_s is None:
+        return f"{r.rounds_per_s:8,.0f} rounds/s  ({r.rounds} rounds in {r.seconds:.3f} s; {where})"
+    q = {k: math.nan if v is None else v for k, v in r.two_hops_ms.items()}
+    return (f"two hops p50 / p99 / max {q['p50']:.3f} / {q['p99']:.3f} / {q['max']:.3f} ms over "
+            f"{r.timed} rounds paced at {r.period_s * 1e3:g} ms, {r.late} late ({where})")
 
 
 def main(argv=None) -> int:
@@ -348,6 +402,9 @@ def main(argv=None) -> int:
                         help="rings per executor (default 1, or 3 with --executor both)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a random one in 1..200)")
     parser.add_argument("--timeout", type=float, default=60.0, help="seconds per ring before giving up (default 60)")
+    parser.add_argument("--period", type=float, default=None, metavar="S",
+                        help="pace the ring: one round every S seconds after the warm-up, and report each round's "
+                             "two hops (default: unpaced, the next round as the last comes back)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     # internal: the three processes
     parser.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
@@ -357,12 +414,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.role is not None:
         try:
-            return _node_main(args.role, args.namespace, args.rounds, args.warmup, args.executor, args.deadline)
+            return _node_main(args.role, args.namespace, args.rounds, args.warmup, args.executor, args.deadline,
+                              args.period)
         except Exception as exc:  # one line, no traceback
             print(f"ring {args.role}: {type(exc).__name__}: {exc}", file=sys.stderr)
             return 1
     if args.rounds < 1:
         parser.error("--rounds must be >= 1")
+    if args.period is not None and not (math.isfinite(args.period) and args.period > 0):
+        parser.error(f"--period must be a positive number of seconds, got {args.period!r}")
     kinds = list(EXECUTORS) if args.executor == "both" else [args.executor]
     repeats = args.repeats if args.repeats is not None else (3 if args.executor == "both" else 1)
     if repeats < 1:
@@ -377,12 +437,10 @@ def main(argv=None) -> int:
     try:
         for _ in range(repeats):
             for kind in kinds:
-                r = run_ring(args.rounds, args.domain_id, executor=kind, timeout_s=args.timeout)
+                r = run_ring(args.rounds, args.domain_id, executor=kind, timeout_s=args.timeout, period=args.period)
                 results[kind].append(r)
                 if not args.json:
-                    print(f"{kind:>6}: {r.rounds_per_s:8,.0f} rounds/s  ({r.rounds} rounds in {r.seconds:.3f} s; "
-                          f"matched after {r.match_s:.2f} s, warm-up {r.warmup_s:.2f} s, domain {r.domain_id})",
-                          flush=True)
+                    print(f"{kind:>6}: {describe(r)}", flush=True)
     except KeyboardInterrupt as exc:
         signum = exc.args[0] if exc.args else signal.SIGINT
         print("ring_bench: interrupted; processes stopped", file=sys.stderr)
@@ -392,7 +450,10 @@ def main(argv=None) -> int:
         return 1
     summary = {k: [r.rounds_per_s for r in v] for k, v in results.items()}
     if args.json:
-        print(json.dumps({"rounds": args.rounds, "rounds_per_s": summary}))
+        paced = {"period_s": args.period,
+                 "two_hops_ms": {k: [r.two_hops_ms for r in v] for k, v in results.items()},
+                 "late": {k: [r.late for r in v] for k, v in results.items()}} if args.period else {}
+        print(json.dumps({"rounds": args.rounds, "rounds_per_s": summary} | paced))
     elif len(kinds) == 2:
         med = {k: sorted(v)[len(v) // 2] for k, v in summary.items()}
         print(f"median: single {med['single']:,.0f}, events {med['events']:,.0f} rounds/s; "

@@ -36,6 +36,33 @@ def test_short_ring_gives_a_rate_and_leaves_no_process(executor):
     assert all(_gone(pid) for pid in result.pids), "a ring process is still there"
 
 
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_paced_ring_sends_one_round_per_period_and_times_its_two_hops(executor):
+    rounds, period = 60, 0.02
+    result = ring_bench.run_ring(rounds, next_domain_id(), executor=executor, timeout_s=30, period=period)
+    assert result.timed + result.late == rounds
+    assert result.timed >= rounds // 2
+    q = result.two_hops_ms
+    assert all(math.isfinite(q[k]) and q[k] > 0 for k in ("p50", "p99", "max"))
+    assert q["p50"] <= q["p99"] <= q["max"]
+    # paced: the first timed token left at a tick after the warm-up, the last one rounds - 1 periods later
+    assert result.seconds >= (rounds - 1) * period * 0.9, "the rounds were not paced"
+    assert all(_gone(pid) for pid in result.pids), "a ring process is still there"
+
+
+def test_unpaced_ring_reports_no_two_hops():
+    result = ring_bench.run_ring(100, next_domain_id(), timeout_s=30)
+    assert result.two_hops_ms is None and result.timed == 0 and result.late == 0 and result.period_s is None
+
+
+@pytest.mark.parametrize("period", ["0", "-0.01", "nan"])
+def test_a_bad_period_is_refused_in_one_line(period):
+    out = subprocess.run([sys.executable, SCRIPT, "--period", period, "--rounds", "10"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2 and "--period must be a positive number of seconds" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
 def test_ring_rounds_per_s_is_a_positive_float():
     rate = ring_bench.ring_rounds_per_s(200, next_domain_id())
     assert isinstance(rate, float) and math.isfinite(rate) and rate > 0
@@ -67,4 +94,4 @@ def test_signal_to_the_command_stops_every_process(sig, inherited):
 
 def test_help():
     out = subprocess.run([sys.executable, SCRIPT, "--help"], capture_output=True, text=True, timeout=30)
-    assert out.returncode == 0 and "--rounds" in out.stdout and "--executor" in out.stdout
+    assert out.returncode == 0 and "--rounds" in out.stdout and "--executor" in out.stdout and "--period" in out.stdout

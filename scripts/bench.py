@@ -165,7 +165,7 @@ def _graph_cpu(config_path, seconds: float, domain: int) -> dict[str, float]:
     return cpu | {"recorder": time.process_time() - before}
 
 
-def _ring_cpu(rounds: int, domain: int) -> float:
+def _ring_cpu(rounds: int, domain: int, executor: str = "single") -> float:
     """CPU seconds of the three ring processes together (reaped children) for ``rounds`` rounds."""
     import resource
     from ring_bench import ring_rounds_per_s
@@ -174,7 +174,7 @@ def _ring_cpu(rounds: int, domain: int) -> float:
         usage = resource.getrusage(resource.RUSAGE_CHILDREN)
         return usage.ru_utime + usage.ru_stime
     start = children()
-    ring_rounds_per_s(rounds, domain_id=domain)
+    ring_rounds_per_s(rounds, domain_id=domain, executor=executor)
     return children() - start
 
 
@@ -186,17 +186,21 @@ def bench_cpu(config_path, repeats: int) -> list[str]:
     lines = ["## CPU time per step (lock-step, recording on) beside the ring's per round", "",
              "Each figure is (CPU of a 1,000-step run − CPU of a 200-step run) / 800: start-up cancels out. "
              "The nodes' CPU is `time.process_time()` at their exit (every thread, the middleware's too).", "",
-             "| pair | plant | supervisor | controller | recorder | graph, all | ring, all three | graph / ring |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| pair | plant | supervisor | controller | recorder | graph, all | ring (single), all three | graph / ring "
+             "| ring (events), all three | graph / ring (events) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for i in range(repeats):
         print(f"bench: CPU per step, pair {i + 1} of {repeats} ...", file=sys.stderr, flush=True)
-        a, b = _graph_cpu(config_path, short, 160 + 4 * i), _graph_cpu(config_path, long, 161 + 4 * i)
+        a, b = _graph_cpu(config_path, short, 160 + 6 * i), _graph_cpu(config_path, long, 161 + 6 * i)
         per_step = {name: (b[name] - a[name]) / steps * 1e3 for name in a}
-        ring = (_ring_cpu(round(long * 10), 162 + 4 * i) - _ring_cpu(round(short * 10), 163 + 4 * i)) / steps * 1e3
+        ring, events = ((_ring_cpu(round(long * 10), 162 + 6 * i + j, kind)
+                         - _ring_cpu(round(short * 10), 164 + 6 * i + j, kind)) / steps * 1e3
+                        for j, kind in enumerate(("single", "events")))
         total = sum(per_step.values())
         lines.append(f"| {i + 1} | " + " | ".join(f"{per_step[n]:.2f} ms" for n in
                                                   ("plant", "supervisor", "controller", "recorder"))
-                     + f" | {total:.2f} ms | {ring:.2f} ms | {total / ring:.1f}× |")
+                     + f" | {total:.2f} ms | {ring:.2f} ms | {total / ring:.1f}× | {events:.2f} ms | "
+                     f"{total / events:.1f}× |")
     lines += ["", "The ring's round is three deliveries; a graph step is fifteen (the recorder takes seven of them).", ""]
     return lines
 

@@ -42,6 +42,7 @@ STOP_GRACE_S = 5.0  # for each rung of SIGINT → SIGTERM → SIGKILL
 EXIT_WAIT_S = 3.0  # for the supervisor and controller to end by themselves after the last step
 BATCH_S = 0.005  # lock-step: the recorder's pause when nothing is waiting (see Graph._spin)
 REALTIME_BATCH_S = 0.02  # real time: the same
+LOOK_S = 0.05  # how often the orchestrator looks at its nodes while it records (Graph._wait_for_plant)
 MAX_RESTARTS = 3  # restarts of a dead supervisor in one real-time run
 RESUME_WAIT_S = 10.0  # a restarted supervisor with no diagnostics this long (plus its history's steps) is restarted
 PLANTS = ("own", "external")  # the project's plant node, or any node that follows the plant contract
@@ -397,7 +398,7 @@ class Graph:
             if self.checks_strangers:
                 self.stranger_check = StrangerCheck(
                     self.recorder, self.namespace, self.config.scheme, self.mode,
-                    lambda name: self.clock_topic if name == "/clock" else self._topic(name), time.monotonic(),
+                    lambda name: self.clock_topic if name == "/clock" else self._topic(name), self.recorder.created,
                     own_first=True)
             executor = make_executor("events", context)
             executor.add_node(self.recorder)
@@ -531,7 +532,7 @@ class Graph:
                 return plant.poll() is None
             return any(p.poll() is None for p in self.procs.values())
         while running():
-            self._spin(executor, 0.05)
+            self._spin(executor, self._until_next_look())
             self._check_strangers()
             if self.plant == "external":
                 self._watch_external_plant(plant_deadline)
@@ -560,6 +561,13 @@ class Graph:
         if plant is not None and self.exit_code("plant") != 0:
             when = "during the run" if recording.count("y") else "during start-up"
             raise GraphError(f"node plant exited with code {self.exit_code('plant')} {when}: {self.log_tail('plant')}")
+
+    def _until_next_look(self) -> float:
+        """Seconds to record before the next round of checks: LOOK_S, but while the stranger check is pending,
+        until the moment it may pass and then LOOK_S / 10, so that the plant is let go as soon as it can be."""
+        if self.stranger_check is None:
+            return LOOK_S
+        return min(LOOK_S, max(LOOK_S / 10, self.stranger_check.ready_at - time.monotonic()))
 
     def _check_strangers(self) -> None:
         """Before step 0: once nobody outside the graph publishes on its topics, let the plant start (the

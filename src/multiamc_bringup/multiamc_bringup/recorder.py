@@ -168,6 +168,7 @@ class Recorder(Node):
                  steps: int | None = None, live=None, clock_topic: str = "/clock", theta_star=None,
                  hold_history: bool = False):
         super().__init__("recorder", namespace=namespace, context=context, start_parameter_services=False)
+        self.created = time.monotonic()  # with the node, its DDS participant: a stranger check waits from here
         topics = graph_topics(scheme, mode)
         self.recording = Recording(topics, sample_time)
         self.bag = bag

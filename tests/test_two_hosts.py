@@ -36,7 +36,7 @@ HOST_B = textwrap.dedent("""
     result = graph.run(timeout_s=120)
     values = result.recording.values
     print(json.dumps({"values": {t: values[t] for t in ("y", "u", "theta_sigma", "beta")},
-                      "exit_codes": result.exit_codes, "plant_report": result.plant_report}))
+                      "exit_codes": result.exit_codes}))
 """)
 
 
@@ -120,7 +120,8 @@ def test_plant_on_one_host_the_rest_on_another_equals_the_in_process_run(workspa
     assert result["exit_codes"] == {"supervisor": 0, "controller": 0}
     config = load_config(CONFIG, {"scenario.duration": DURATION})
     steps = config.steps
-    assert result["plant_report"]["steps"] == steps
+    # the plant's own report, read once its process has ended (host B's run may end before host A writes it)
+    assert json.loads((out / "plant_report.json").read_text())["steps"] == steps
     ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
     values = result["values"]
     for topic, expected in (("y", ref.y[0]), ("u", ref.u[0]), ("theta_sigma", ref.theta_sigma[0])):

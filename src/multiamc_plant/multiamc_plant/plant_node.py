@@ -74,15 +74,16 @@ class PlantNode(GraphNode):
             self.poll_until(0.01, start)
 
     def _start(self) -> None:
+        """y_history, then y(0) at once; the log line after them (a process's first one took 30-40 ms here)."""
         self.pubs["y_history"].publish(Float64MultiArray(data=self.plant.past_outputs[0].tolist()))
         self.started = time.perf_counter()
-        self.get_logger().info(f"running {self.config.steps} steps ({self.runtime['mode']})")
         if self.lockstep:
             self._publish_step()
             self.step_timer = self.wall_timer(self.runtime["step_timeout"], self._timed_out)
         else:
             self._tick()
             self.wall_timer(self.config.sample_time, self._tick)
+        self.get_logger().info(f"running {self.config.steps} steps ({self.runtime['mode']})")
 
     # -- the loop -------------------------------------------------------------------------------------
     def _publish_step(self) -> None:

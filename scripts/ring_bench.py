@@ -434,6 +434,9 @@ def main(argv=None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):  # SIGINT too: one inherited ignored (`cmd &`) must still stop it
         signal.signal(signum, on_signal)
     results: dict[str, list[RingResult]] = {k: [] for k in kinds}
+    if args.period is not None and not args.json:
+        print(f"ring_bench: {repeats * len(kinds)} ring(s) of {args.rounds:,} rounds paced at {args.period * 1e3:g} ms: "
+              f"about {repeats * len(kinds) * args.rounds * args.period:.0f} s", file=sys.stderr, flush=True)
     try:
         for _ in range(repeats):
             for kind in kinds:

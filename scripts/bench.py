@@ -290,6 +290,9 @@ def _realtime_yardsticks(lat: dict, path: dict, seconds: float) -> list[str]:
     rows += [(f"ring paced at 10 ms, {name}, {round(seconds * 100):,} rounds", paced[kind]["p50"], paced[kind]["p99"])
              for kind, name in (("single", "SingleThreadedExecutor"), ("events", "EventsExecutor (the graph's)"))]
     for label, p50, p99 in rows:
+        if p50 is None:  # a paced ring none of whose tokens came back within its period
+            lines.append(f"| {label} | no round back within 10 ms | — |")
+            continue
         spread = f"{p50:.2f} / {p99:.2f}" if p99 is not None else f"{p50:.2f} (a mean)"
         lines.append(f"| {label} | {spread} | {path['p50'] / p50:.2f}× / {path['p99'] / p50:.2f}× |")
     lines += ["", f"The graph's path: p50 / p99 {path['p50']:.2f} / {path['p99']:.2f} ms. The plant's y(k)→u(k), "

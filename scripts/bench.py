@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from statistics import median_high
 
 import _cli
 
@@ -145,14 +146,10 @@ def bench_ring(config_path, repeats: int) -> list[str]:
         events_ratios.append(graph / events)
         lines.append(f"| {i + 1} | {graph:,.0f} | {ring:,.0f} | {events:,.0f} | {graph / ring:.2f} | "
                      f"{graph / events:.2f} |")
-    lines += ["", f"Median graph / ring: **{_median(ratios):.2f}** against the ring on the SingleThreadedExecutor "
-              f"(goal ≥ 0.5, set when the graph spun with that executor too); {_median(events_ratios):.2f} against "
+    lines += ["", f"Median graph / ring: **{median_high(ratios):.2f}** against the ring on the SingleThreadedExecutor "
+              f"(goal ≥ 0.5, set when the graph spun with that executor too); {median_high(events_ratios):.2f} against "
               f"the ring on the EventsExecutor, which the graph's nodes now use.", ""]
     return lines
-
-
-def _median(values: list[float]) -> float:
-    return sorted(values)[len(values) // 2]
 
 
 def _graph_cpu(config_path, seconds: float, domain: int) -> dict[str, float]:

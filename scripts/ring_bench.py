@@ -189,9 +189,12 @@ def _run_node(role: str, node, executor, rounds: int, warmup: int, check, period
 def _plant(node, qos, Float64, spin, rounds: int, warmup: int, period: float | None) -> dict:
     """The ring's plant: a warm-up, then ``rounds`` timed rounds, each sent as the last comes back or, paced, one
     every ``period`` s; then the STOP token."""
+    from rclpy.clock import Clock, ClockType
+
+    from multiamc_graph.executors import MessageAndInfo  # (msg, info) under either executor
+    from multiamc_graph.latency import LatencyStats
     start = time.perf_counter()
     listen, speak = HOPS["plant"]
-    from multiamc_graph.latency import LatencyStats
     two_hops = LatencyStats()
     ring = {"expect": None, "back": 0, "stale": 0, "t_back": 0.0, "sent_ns": 0, "late": 0}
 
@@ -227,11 +230,9 @@ def _plant(node, qos, Float64, spin, rounds: int, warmup: int, period: float | N
                 return
         send(float(warmup + ring["back"] + ring["late"]) + 0.5)  # never a value of the warm-up's tokens
 
-    from multiamc_graph.executors import MessageAndInfo  # (msg, info) under either executor
     node.create_subscription(Float64, listen, MessageAndInfo(on_token), qos)
     publisher = node.create_publisher(Float64, speak, qos)
     if period is not None:
-        from rclpy.clock import Clock, ClockType
         node.create_timer(period, tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
     while publisher.get_subscription_count() < 1:
         spin()

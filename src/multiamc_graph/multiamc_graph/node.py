@@ -332,14 +332,15 @@ def _shutdown(node: GraphNode | None, executor=None, code: int = 0) -> int:
             code = getattr(error, "exit_code", 1)
         path = node.runtime["report_path"] if hasattr(node, "runtime") else ""
         if path:
+            tmp = f"{path}.tmp"
             try:
-                with open(f"{path}.tmp", "w", encoding="utf-8") as f:
+                with open(tmp, "w", encoding="utf-8") as f:
                     # cpu_s: all threads, DDS's too; exit_code: for an orchestrator, should the alarm below end us
                     json.dump({**node.report(), "cpu_s": time.process_time(), "exit_code": code}, f)
-                os.replace(f"{path}.tmp", path)  # a reader (on another host too) sees the whole report or none
+                os.replace(tmp, path)  # a reader (on another host too) sees the whole report or none
             except OSError as exc:
                 with contextlib.suppress(OSError):
-                    os.remove(f"{path}.tmp")
+                    os.remove(tmp)
                 node.get_logger().error(f"cannot write the run report {path}: {exc.strerror or exc}")
                 code = code or 1
         # The middleware's teardown was seen to hang now and then when peers leave at the same moment; once,

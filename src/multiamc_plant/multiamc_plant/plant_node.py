@@ -44,8 +44,8 @@ class PlantNode(GraphNode):
         self.u_steps = SequenceSteps("u")
         self.subscription("u", self._on_u)
         self.inputs: dict[int, float] = {}  # step -> u(k), until it is applied
-        self.sent_at: dict[int, tuple[float, int]] = {}  # step -> when y(k) was published (perf_counter,
-        # time_ns), until its u(k) comes
+        # step -> when y(k) was published (perf_counter, time_ns), until its u(k) comes
+        self.sent_at: dict[int, tuple[float, int]] = {}
         self.latency = LatencyStats()  # y(k) published -> u(k) here: three deliveries (y, β, u)
         self.path_latency = LatencyStats()  # y(k) published -> u(k) published (its source timestamp): y, β
         self.applied = 0.0  # the input last applied (held when u is late or rejected)

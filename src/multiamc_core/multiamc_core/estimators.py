@@ -194,11 +194,79 @@ class GradientEstimators:
             self._keep(zeta, phi, ms2, (eps * np.sqrt(ms2)).T)
         return weighted.T
 
+    def one_run(self, run: int = 0) -> OneRunEstimators | None:
+        """Run ``run`` of these estimators, from their current state, in Python floats (a node's single run);
+        None where the step has options the floats do not mirror (the robust error bounds, kept internals)."""
+        if self.error_bounds is not None or self.keep_internals:
+            return None
+        return OneRunEstimators(self, run)
+
     def _keep(self, zeta, phi, ms2, eps_ms) -> None:
         """Copy this step's signals into :attr:`internals` (only with ``keep_internals``)."""
         self.internals = EstimatorInternals(zeta=np.array(zeta, dtype=float), phi=np.array(phi, dtype=float),
                                             ms2=np.array(ms2, dtype=float), nd=self._nd.copy(),
                                             eps_ms=np.array(eps_ms, dtype=float))
+
+
+class OneRunEstimators:
+    """One run of :class:`GradientEstimators` and its regressor in Python floats, made by
+    :meth:`GradientEstimators.one_run`: :meth:`GradientEstimators.step`'s operations in its order, so the same
+    bits (a test compares), without the cost of numpy's calls on arrays of one run."""
+
+    def __init__(self, estimators: GradientEstimators, run: int):
+        s, regressor = estimators.settings, estimators.regressor
+        p = estimators.lower.shape[1]
+        self._bank = regressor._bank.one_run(run)
+        self._y_filters = regressor._on_y.stop
+        self._u_filters = regressor._u_index.size
+        self._u_base = int(regressor._u_base)
+        self._u_slopes, self._y_slopes = regressor._u_slopes.tolist(), regressor._y_slopes.tolist()
+        self._dense = regressor._dense
+        gain = estimators._gain
+        self._gains = [gain] * p if isinstance(gain, float) else gain.ravel().tolist()
+        self._delta0, self._nd_weight = float(s.delta0), float(s.nd_weight)
+        self._dead_zone2 = float(s.dead_zone) * float(s.dead_zone) if s.dead_zone > 0 else None
+        self._boxes = [tuple(zip(lo, hi)) for lo, hi in zip(estimators.lower.tolist(), estimators.upper.tolist())]
+        self.theta = [tuple(t) for t in estimators._theta[:, :, run].T.tolist()]  # θ_i, (N, p)
+        self._nd = float(estimators._nd[run])
+        self._previous_y = float(estimators._previous_y[run])
+
+    def step(self, y: float, u_prev: float, update: bool = True) -> list[float]:
+        """Feed y(t), u(t - 1); return the weighted errors (ε_i m_s)² of the N estimators."""
+        on = self._bank.step([y] * self._y_filters + [u_prev] * self._u_filters)
+        on_y, on_u = on[:self._y_filters], on[self._y_filters:]
+        base = self._u_base
+        if self._dense:
+            phi = [on_u[base + j] - on_y[1 + j] for j in range(len(self._gains))]
+        else:
+            phi = [0.0] * len(self._gains)
+            for j, v in zip(self._u_slopes, on_u[base:]):
+                phi[j] += v
+            for j, v in zip(self._y_slopes, on_y[1:]):
+                phi[j] -= v
+        zeta = on_y[0] - on_u[0] if base else on_y[0]
+        if not update:
+            self._previous_y = y
+            return [0.0] * len(self.theta)
+        self._nd = self._delta0 * self._nd + u_prev * u_prev + self._previous_y * self._previous_y
+        self._previous_y = y
+        dot = phi[0] * phi[0]
+        for f in phi[1:]:
+            dot = dot + f * f
+        ms2 = (1.0 + dot) + self._nd_weight * self._nd
+        weighted = []
+        for i, (theta, box) in enumerate(zip(self.theta, self._boxes)):
+            fitted = theta[0] * phi[0]
+            for t, f in zip(theta[1:], phi[1:]):
+                fitted = fitted + t * f
+            eps = (zeta - fitted) / ms2
+            e = eps * eps * ms2
+            weighted.append(e)
+            moves = self._dead_zone2 is None or e > self._dead_zone2
+            # Pr_Ω_i: max, then min; as numpy's, these keep a NaN step (the bounds are never NaN)
+            self.theta[i] = tuple(min(max(((g * eps) * f if moves else 0.0) + t, low), high)
+                                  for g, f, t, (low, high) in zip(self._gains, phi, theta, box))
+        return weighted
 
 
 @dataclass(frozen=True)

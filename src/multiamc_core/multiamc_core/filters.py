@@ -3,8 +3,9 @@
 :class:`DirectFormFilter` keeps past inputs and outputs, so its coefficients
 may change between steps (APPC, per-run plants). :class:`FilterBank` runs N
 fixed filters on one shared input in transposed direct form II (the state
-scipy.signal.lfilter uses). Neither uses a matrix product: every output is
-the same sum of products, in the same order, whatever the batch size or CPU.
+scipy.signal.lfilter uses), and :class:`OneRunFilterBank` runs one run of a
+bank in Python floats. None uses a matrix product: every output is the same
+sum of products, in the same order, whatever the batch size or CPU.
 """
 from __future__ import annotations
 
@@ -146,3 +147,39 @@ class FilterBank:
         np.multiply(self._a[1:], y, out=other)
         np.subtract(term, other, out=z)
         return y.T
+
+    def one_run(self, run: int = 0) -> OneRunFilterBank:
+        """Run ``run`` of this bank, from its current state, in Python floats (a node's single run)."""
+        return OneRunFilterBank(self._b[:, :, 0].T.tolist(), self._a[:, :, 0].T.tolist(),
+                                self._state[:, :, run].T.tolist())
+
+
+class OneRunFilterBank:
+    """One run of a :class:`FilterBank` in Python floats: its step's operations in its order, so the same
+    bits (a test compares), without the cost of numpy's calls on arrays of one run.
+
+    Parameters
+    ----------
+    b, a : list of list of float, (N, m)
+        Each filter's normalised coefficients (descending powers).
+    state : list of list of float, (N, m - 1)
+        Each filter's state z_0..z_(m-2).
+    """
+
+    def __init__(self, b, a, state):
+        self._filters = list(zip(b, a, state))
+
+    def step(self, inputs) -> list[float]:
+        """Feed each filter its x(t) (N floats); return the N outputs."""
+        outputs = []
+        for x, (b, a, z) in zip(inputs, self._filters):
+            n = len(z)
+            if n == 0:
+                outputs.append(b[0] * x)
+                continue
+            y = z[0] + b[0] * x
+            for m in range(n - 1):
+                z[m] = (b[m + 1] * x + z[m + 1]) - a[m + 1] * y
+            z[n - 1] = b[n] * x - a[n] * y
+            outputs.append(y)
+        return outputs

@@ -81,6 +81,11 @@ class Mixer:
         raw /= ordered_sum(raw, axis=0)
         return raw.T.reshape(lead + raw.shape[:1])
 
+    def weights_of_point(self, theta) -> list[float]:
+        """β(θ) of one point θ (p floats), as floats: :meth:`weights`' bits, in Python floats where it can."""
+        beta = self._one_point(list(theta))
+        return beta if beta is not None else self.weights(np.array(theta, dtype=float)).tolist()
+
     def _one_point(self, theta: list[float]) -> list[float] | None:
         """:meth:`weights` of one finite point with a positive bump, in Python floats: the same operations in
         the same order as the arrays' path, so the same bits (a test checks); None for the other points."""

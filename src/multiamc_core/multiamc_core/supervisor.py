@@ -1,7 +1,8 @@
-"""The supervisor: estimators, optional switching logic and optional mixer."""
+"""The supervisor: estimators, optional switching logic and optional mixer; a batch, or one run in floats."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -99,3 +100,97 @@ class Supervisor:
         beta = None if self.mixer is None else self.mixer.weights(theta_sigma)
         # copies in the arrays' own layout (batch last)
         return SupervisorOutput(theta_sigma, sigma, beta, self._performance.copy(order="K"), theta.copy(order="K"))
+
+
+class OneRunOutput(NamedTuple):
+    """What a :class:`OneRunSupervisor` publishes at step k: :class:`SupervisorOutput` of one run, in floats.
+
+    Attributes
+    ----------
+    theta_sigma : tuple of float (p,)
+        θσ(k).
+    sigma : int
+        σ(k), 0-based.
+    beta : tuple or list of float (N,), or None
+        β(θσ(k)); None without a mixer (APPC).
+    performance : sequence of float (M,)
+        J_1(k)..J_M(k).
+    estimates : tuple of tuple of float (M, p)
+        θ_1(k)..θ_M(k).
+    """
+
+    theta_sigma: tuple
+    sigma: int
+    beta: list | None
+    performance: list
+    estimates: tuple
+
+    @classmethod
+    def of(cls, out: SupervisorOutput) -> OneRunOutput:
+        """Run 0 of a batch's output."""
+        return cls(tuple(out.theta_sigma[0].tolist()), int(out.sigma[0]),
+                   None if out.beta is None else out.beta[0].tolist(), out.performance[0].tolist(),
+                   tuple(tuple(t) for t in out.estimates[0].tolist()))
+
+
+class OneRunSupervisor:
+    """A :class:`Supervisor` of one run, for a node: y(k), u(k-1) as floats → :class:`OneRunOutput`.
+
+    It steps in Python floats, through the one-run twins of the estimators, the signals and the switch and
+    the mixer's one point: the same bits as the arrays (a test compares), in less than half their time,
+    which matters most in a process woken cold at every sample. Where the estimators have options the twins do
+    not mirror (:meth:`GradientEstimators.one_run` gives None), it steps the arrays.
+
+    Parameters
+    ----------
+    supervisor : Supervisor
+        Of a batch of one run; it is reset here and by :meth:`reset`, which then reloads the twins.
+    """
+
+    def __init__(self, supervisor: Supervisor):
+        if supervisor.estimators.theta.shape[0] != 1:
+            raise ValueError(f"a one-run supervisor needs a batch of 1, got {supervisor.estimators.theta.shape[0]}")
+        self.batch = supervisor
+        self.mixer = supervisor.mixer
+        self._load()
+
+    def reset(self, past_outputs, past_inputs=None) -> None:
+        """Start from initial estimates on the signal history, newest first (see :meth:`Supervisor.reset`)."""
+        self.batch.reset(np.asarray(past_outputs, dtype=float)[None],
+                         None if past_inputs is None else np.asarray(past_inputs, dtype=float)[None])
+        self._load()
+
+    def _load(self) -> None:
+        batch = self.batch
+        self._estimators = batch.estimators.one_run()
+        self._signals = batch.signals.one_run()
+        self._switch = None if batch.switch is None else batch.switch.one_run()
+        self._k = batch._k
+        self._performance = batch._performance[0].tolist()
+
+    def step(self, y: float, u_prev: float) -> OneRunOutput:
+        """Process y(k) and u(k-1)."""
+        if self._estimators is None:
+            return OneRunOutput.of(self.batch.step(np.array([y]), np.array([u_prev])))
+        errors = self._estimators.step(y, u_prev, update=self._k > 0)
+        self._performance = self._signals.update(errors)
+        if self._switch is None:
+            sigma = 0
+        elif self._k == 0:
+            sigma = self._switch.sigma
+        else:
+            sigma = self._switch.update(self._performance)
+        self._k += 1
+        return self._output(sigma)
+
+    def held(self) -> OneRunOutput:
+        """The output for a step whose update is skipped: the current state, unchanged."""
+        if self._estimators is None:
+            return OneRunOutput.of(self.batch.held())
+        return self._output(0 if self._switch is None else self._switch.sigma)
+
+    def _output(self, sigma: int) -> OneRunOutput:
+        estimates = tuple(self._estimators.theta)  # its rows are replaced, never changed
+        theta_sigma = estimates[sigma]
+        beta = None if self.mixer is None else self.mixer.weights_of_point(theta_sigma)
+        return OneRunOutput(theta_sigma, sigma, beta, self._performance, estimates)

@@ -92,6 +92,52 @@ class PerformanceSignals:
         self._t += 1
         return out
 
+    def one_run(self, run: int = 0) -> OneRunSignals:
+        """Run ``run`` of these signals, from their current state, in Python floats (a node's single run)."""
+        return OneRunSignals(self, run)
+
+
+def _maximum(a: float, b: float) -> float:
+    """numpy's maximum of two floats: a NaN in either is the result."""
+    return a if a >= b or a != a else b
+
+
+class OneRunSignals:
+    """One run of :class:`PerformanceSignals` in Python floats, made by :meth:`PerformanceSignals.one_run`:
+    :meth:`PerformanceSignals.update`'s operations in its order, so the same bits (a test compares)."""
+
+    def __init__(self, signals: PerformanceSignals, run: int):
+        self._kind = next((kind for kind, chosen in (("max_average", signals._robust),
+                                                     ("max_average_warmup", signals._warm),
+                                                     ("forgetting", signals._forget)) if chosen[run, 0]), "sum")
+        self.warmup, self.forgetting = signals.warmup, signals.forgetting
+        zeros = [0.0] * signals._sum.shape[1]
+        self._sum = signals._sum[run].tolist()
+        self._max_average = signals._max_average[run].tolist()
+        self._warm_max = zeros if signals._warm_max is None else signals._warm_max[run].tolist()
+        self._forgotten = zeros if signals._forgotten is None else signals._forgotten[run].tolist()
+        self._t = signals._t
+
+    def update(self, weighted_error) -> list[float]:
+        """Add the errors of step t (N floats); return J(t). The list returned is not changed later."""
+        t, kind = self._t, self._kind
+        self._t += 1
+        self._sum = [s + e for s, e in zip(self._sum, weighted_error)]
+        if kind == "sum":
+            return self._sum
+        if kind == "max_average":
+            if t > 0:
+                self._max_average = [_maximum(m, s / t) for m, s in zip(self._max_average, self._sum)]
+            return self._max_average
+        if kind == "max_average_warmup":
+            if t > 0:
+                average = [s / t for s in self._sum]
+                self._warm_max = average if t <= self.warmup else [_maximum(m, a) for m, a in
+                                                                   zip(self._warm_max, average)]
+            return self._warm_max
+        self._forgotten = [self.forgetting * f + e for f, e in zip(self._forgotten, weighted_error)]
+        return self._forgotten
+
 
 class HysteresisSwitch:
     """σ(t) = l(σ(t-1), J(t)), σ(0) = i0 (eqs. 16-17), for a batch of runs.
@@ -127,3 +173,38 @@ class HysteresisSwitch:
         current = performance[self._runs, self.sigma]
         self.sigma = np.where(current < minimum + self.hysteresis, self.sigma, best)
         return self.sigma
+
+    def one_run(self, run: int = 0) -> OneRunSwitch:
+        """Run ``run`` of this switch, from its current σ, in Python (a node's single run)."""
+        return OneRunSwitch(self, run)
+
+
+class OneRunSwitch:
+    """One run of :class:`HysteresisSwitch` in Python, made by :meth:`HysteresisSwitch.one_run`: the same
+    decisions as :meth:`HysteresisSwitch.update` (numpy's argmin and argmax rules; a test compares)."""
+
+    def __init__(self, switch: HysteresisSwitch, run: int):
+        self.hysteresis, self.tie_band = switch.hysteresis, switch.tie_band
+        self.sigma = int(switch.sigma[run])
+
+    def update(self, performance) -> int:
+        """Apply (17) with J(t) (N floats); return σ(t)."""
+        best = _first_least(performance)
+        minimum = performance[best]
+        if self.tie_band > 0:
+            bound = minimum * (1.0 + self.tie_band)
+            best = next((j for j, v in enumerate(performance) if v <= bound), 0)
+        if not performance[self.sigma] < minimum + self.hysteresis:
+            self.sigma = best
+        return self.sigma
+
+
+def _first_least(values) -> int:
+    """numpy's argmin: the first least value's index, or the first NaN's."""
+    best = 0
+    for j, v in enumerate(values):
+        if v != v:
+            return j
+        if v < values[best]:
+            best = j
+    return best

@@ -1,7 +1,7 @@
 """The supervisor node: estimators, switching logic and mixer of the scheme.
 
 Subscribes to ``y_history`` (once), ``y`` and ``u``; at step k it pairs y(k)
-with u(k-1) (u(-1) = 0), runs :class:`~multiamc_core.supervisor.Supervisor`
+with u(k-1) (u(-1) = 0), runs :class:`~multiamc_core.supervisor.OneRunSupervisor`
 and publishes the controller's command first (``beta`` for the mixing schemes,
 ``theta_sigma`` for APPC), then ``diagnostics`` = [k, σ (1-based), J_1..J_M,
 θ_1..θ_M] (each θ_i its p values), then ``theta_sigma`` (p values) if it was
@@ -20,23 +20,23 @@ and y(1..n), u(0..n) become the history of step n + 1.
 """
 from __future__ import annotations
 
-import numpy as np
 from std_msgs.msg import Float64MultiArray
 
 from multiamc_core.schemes import build_supervisor
+from multiamc_core.supervisor import OneRunSupervisor
 from multiamc_graph.node import GraphNode, main as graph_main
 from multiamc_graph.steps import SequenceSteps
 
 
 class SupervisorNode(GraphNode):
-    """Adapter between a one-run :class:`~multiamc_core.supervisor.Supervisor` and the topics."""
+    """Adapter between a :class:`~multiamc_core.supervisor.OneRunSupervisor` and the topics."""
 
     ROLE = "supervisor"
 
     def __init__(self, argv=()):
         super().__init__(argv)
         cfg = self.config
-        self.supervisor = build_supervisor(cfg, cfg.scheme, [cfg.case])
+        self.supervisor = OneRunSupervisor(build_supervisor(cfg, cfg.scheme, [cfg.case]))
         self.order = cfg.family.order
         self.resuming = self.runtime["resume"]
         pubs = {"diagnostics": self.publisher("diagnostics"), "theta_sigma": self.publisher("theta_sigma")}
@@ -66,7 +66,7 @@ class SupervisorNode(GraphNode):
     def _on_history(self, msg, info) -> None:
         past = tuple(msg.data)
         if self.history is None and self.guard.accept("y_history", 0, past, self.order):
-            self.supervisor.reset(np.asarray(past, dtype=float)[None, :])
+            self.supervisor.reset(past)
             self.history = past
             self._run_ready_steps()
 
@@ -113,7 +113,7 @@ class SupervisorNode(GraphNode):
         past_u = [self.inputs[k] for k in range(t - 1, s - 1, -1)]  # u(t-1), ..., u(t-n-1)
         if not all(self.guard.accept("history", s, v) for v in past_y + past_u):
             return False
-        self.supervisor.reset(np.array([past_y]), np.array([past_u]))
+        self.supervisor.reset(past_y, past_u)
         self.history = past_y
         self.step = t
         for k in [k for k in self.outputs if k < t]:
@@ -160,7 +160,7 @@ class SupervisorNode(GraphNode):
             good_y = self.guard.accept("y", k, y)
             good_u = k == 0 or self.guard.accept("u", k - 1, u_prev)
             if good_y and good_u:
-                out = self.supervisor.step(np.array([y]), np.array([u_prev]))
+                out = self.supervisor.step(y, u_prev)
             else:
                 out = self.supervisor.held()
             self._publish(k, out)
@@ -177,12 +177,11 @@ class SupervisorNode(GraphNode):
         plant's step, where after u(k) it would delay this node's next one. A process's first step publishes it
         all at once: its diagnostics tell the controller at which step this process's commands begin."""
         fault = k == self.runtime["inject_fault_at"]  # test facility: a wrong-length β and a NaN θσ
-        theta = np.full(out.theta_sigma.shape[1], np.nan) if fault else out.theta_sigma[0]
+        theta = [float("nan")] * len(out.theta_sigma) if fault else list(out.theta_sigma)
         if "beta" in self.pubs:
-            beta = out.beta[0][:-1] if fault else out.beta[0]
-            self.pubs["beta"].publish(Float64MultiArray(data=beta.tolist()))
+            self.pubs["beta"].publish(Float64MultiArray(data=out.beta[:-1] if fault else out.beta))
         else:
-            self.pubs["theta_sigma"].publish(Float64MultiArray(data=theta.tolist()))
+            self.pubs["theta_sigma"].publish(Float64MultiArray(data=theta))
         self._publish_later()  # an earlier step's, where one callback ran several steps
         self.later = (k, out, theta)
         first, self.published = not self.published, True
@@ -195,10 +194,10 @@ class SupervisorNode(GraphNode):
             return
         k, out, theta = self.later
         self.later = None
-        diagnostics = np.concatenate([[k, out.sigma[0] + 1], out.performance[0], out.estimates[0].ravel()])
-        self.pubs["diagnostics"].publish(Float64MultiArray(data=diagnostics.tolist()))
+        diagnostics = [float(k), float(out.sigma + 1), *out.performance, *(v for e in out.estimates for v in e)]
+        self.pubs["diagnostics"].publish(Float64MultiArray(data=diagnostics))
         if "beta" in self.pubs:
-            self.pubs["theta_sigma"].publish(Float64MultiArray(data=theta.tolist()))
+            self.pubs["theta_sigma"].publish(Float64MultiArray(data=theta))
 
     def finish(self) -> None:
         """The last step's diagnostics go out before the run ends."""

@@ -108,6 +108,11 @@ def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, t
     assert report["path_latency_ms"]["max"] <= report["latency_ms"]["max"]
     assert len(result.recording.values["y"]) == 30
     assert "/clock" not in result.recording.values  # sim time is lock-step only
+    # a process's first log line costs 17-40 ms (rclpy's logger looks its caller up with inspect): each node
+    # writes it before the loop, so that no line during the loop (the plant's "running", a warning) pays it
+    for role in ("plant", "supervisor", "controller"):
+        lines = (tmp_path / "logs" / f"{role}.log").read_text().splitlines()
+        assert lines and lines[0].endswith(f"[equiv.{role}]: up: realtime, Ts = 0.1 s"), (role, lines[:2])
 
 
 def test_the_demo_command_prints_a_summary(workspace, tmp_path):

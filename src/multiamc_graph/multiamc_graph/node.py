@@ -305,6 +305,9 @@ def main(node_class, args=None) -> int:
         node = node_class(argv)
         executor = make_executor(node.runtime["executor"], warn=node.get_logger().warning)
         executor.add_node(node)
+        # the process's first log line costs 17-40 ms here (rclpy's logger finds its caller with inspect, which
+        # scans every loaded module the first time): paid now, not by a line or a warning during the loop
+        node.get_logger().info(f"up: {node.runtime['mode']}, Ts = {node.config.sample_time:g} s")
         while not node.done and stop.signal is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         if node.outcome is None and stop.signal is None:  # done: serve the repairs of what a reader lost

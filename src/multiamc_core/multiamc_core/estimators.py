@@ -116,6 +116,9 @@ class GradientEstimators:
     zone g0 > 0 (Remark 2) the update is switched off where |ε_i m_s| ≤ g0:
     ``θ_i ← Pr(θ_i + Γ ε_i φ)`` if |ε_i m_s| > g0, else θ_i is kept. The
     weighted errors returned for the performance signals are not affected.
+    :meth:`one_run` gives one run of them in Python floats (:class:`OneRunEstimators`):
+    a change to :meth:`step` must be made there too (``test_one_run.py`` holds them
+    to the same bits).
 
     Parameters
     ----------

@@ -93,7 +93,9 @@ class FilterBank:
 
     The state of each filter is that of transposed direct form II, exactly
     scipy.signal.lfilter's ``zi``: ``y = z_0 + b_0 x``, then
-    ``z_m ← (z_(m+1) + b_(m+1) x) - a_(m+1) y``.
+    ``z_m ← (z_(m+1) + b_(m+1) x) - a_(m+1) y``. :meth:`one_run` gives one run
+    of it in Python floats (:class:`OneRunFilterBank`): a change to :meth:`step`
+    must be made there too (``test_one_run.py`` holds them to the same bits).
 
     Parameters
     ----------

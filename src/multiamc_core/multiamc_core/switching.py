@@ -29,7 +29,9 @@ class PerformanceSignals:
     exponentially forgotten cost J_i(t) = λ J_i(t-1) + (ε_i m_s)²: bounded when
     the errors are, but (unlike (14)/(15)) not monotone, so A1 of the HSL lemma
     is not guaranteed and switching need not stop; the hysteresis h still
-    prevents chattering. See :data:`SIGNALS`.
+    prevents chattering. See :data:`SIGNALS`. :meth:`one_run` gives one run of
+    them in Python floats (:class:`OneRunSignals`), whose update must follow any
+    change to :meth:`update` (``test_one_run.py`` holds them to the same bits).
 
     Parameters
     ----------
@@ -148,6 +150,8 @@ class HysteresisSwitch:
     With a tie band b > 0, every J_j ≤ (1 + b)·min J counts as attaining the
     minimum, so (17)'s "least index" rule decides ties that rounding would
     otherwise decide (docs/algorithm.md, "The knife-edge"). b = 0 is the printed rule.
+    :meth:`one_run` gives one run of it in Python (:class:`OneRunSwitch`), which must
+    follow any change to :meth:`update`.
     """
 
     def __init__(self, initial_index: int, hysteresis: float, batch: int, tie_band: float = 0.0):

@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 from std_msgs.msg import Float64
 
 from multiamc_core.reference import square_wave_at
@@ -25,15 +24,17 @@ from multiamc_graph.steps import CommandSteps, SequenceSteps
 
 
 class ControllerNode(GraphNode):
-    """Adapter between a one-run controller of :mod:`multiamc_core.multicontroller` and the topics."""
+    """Adapter between a one-run controller of :mod:`multiamc_core.multicontroller` (its ``one_run()``) and the
+    topics."""
 
     ROLE = "controller"
 
     def __init__(self, argv=()):
         super().__init__(argv)
         cfg = self.config
-        self.controller = build_controller(cfg, cfg.scheme, 1)
-        self.controller.reset()
+        controller = build_controller(cfg, cfg.scheme, 1)
+        controller.reset()
+        self.controller = controller.one_run()  # floats in and out (the mixing bank steps in floats)
         self.pubs = {"u": self.publisher("u"), "y_ref": self.publisher("y_ref")}
         self.command_topic = self.controller.command
         self.command_length = cfg.parameter_count if self.command_topic == "theta_sigma" else cfg.bank.size
@@ -137,9 +138,9 @@ class ControllerNode(GraphNode):
             del self.outputs[k]
             ref, prepared = self.prepared
             self.prepared = None
-            u = self.controller.complete(prepared, np.asarray(command, dtype=float)[None])
+            u = self.controller.complete(prepared, command)
             fault = k == self.runtime["inject_fault_at"]  # test facility: a NaN u
-            self.pubs["u"].publish(Float64(data=float("nan") if fault else float(u[0])))
+            self.pubs["u"].publish(Float64(data=float("nan") if fault else u))
             self.pubs["y_ref"].publish(Float64(data=ref))
             self.step = k + 1
             if self.step == self.config.steps:
@@ -152,7 +153,7 @@ class ControllerNode(GraphNode):
             self.last_y = y
         ref = self.y_ref(k)
         y_used = ref if self.last_y is None else self.last_y
-        return ref, self.controller.prepare(np.array([y_used - ref]))
+        return ref, self.controller.prepare(y_used - ref)
 
     def report(self) -> dict:
         return {"steps": self.step, "rejected": dict(self.guard.rejected), "held_commands": self.held_commands,

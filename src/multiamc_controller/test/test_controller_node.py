@@ -117,7 +117,7 @@ def test_lockstep_controller_waits_for_the_command_of_its_step(ros):
     controller = ControllerNode()
     prepared = []  # the errors the candidates were stepped on, in order
     prepare = controller.controller.prepare
-    controller.controller.prepare = lambda error: prepared.append(float(error[0])) or prepare(error)
+    controller.controller.prepare = lambda error: prepared.append(error) or prepare(error)
     nodes = [controller, *peers.nodes]
     assert spin_until(nodes, peers.matched)
     for y in ref.y[0]:

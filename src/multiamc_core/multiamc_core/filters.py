@@ -170,6 +170,7 @@ class OneRunFilterBank:
 
     def __init__(self, b, a, state):
         self._filters = list(zip(b, a, state))
+        self.size = len(self._filters)  # N
 
     def step(self, inputs) -> list[float]:
         """Feed each filter its x(t) (N floats); return the N outputs."""

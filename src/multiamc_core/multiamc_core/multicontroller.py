@@ -6,7 +6,7 @@ import numpy as np
 from .arithmetic import ordered_dot
 from .design import SINGULAR_MARGIN, ControllerBank, SingularDesignError, singular_points, solve_sylvester, sylvester_system
 from .family import AffinePlantFamily, format_box, format_point
-from .filters import DirectFormFilter, FilterBank
+from .filters import DirectFormFilter, FilterBank, OneRunFilterBank
 
 
 class MixingMulticontroller:
@@ -37,6 +37,33 @@ class MixingMulticontroller:
     def complete(self, prepared, beta) -> np.ndarray:
         """u(k) from :meth:`prepare`'s u_i(k) and β(k) (B, N)."""
         return -ordered_dot(beta, prepared)
+
+    def one_run(self, run: int = 0) -> OneRunMixing:
+        """Run ``run`` of this bank, from its current state, in Python floats (a node's single run)."""
+        return OneRunMixing(self._candidates.one_run(run))
+
+
+class OneRunMixing:
+    """One run of :class:`MixingMulticontroller` in Python floats, made by
+    :meth:`MixingMulticontroller.one_run`: its :meth:`prepare` and :meth:`complete` with the same operations
+    in the same order, so the same bits (a test compares); the blend, on the loop's path, in under a third of the
+    arrays' time after an 8 ms sleep."""
+
+    command = "beta"
+
+    def __init__(self, candidates: OneRunFilterBank):
+        self._candidates = candidates
+
+    def prepare(self, error: float) -> list[float]:
+        """Every candidate's u_i(k) from e(k)."""
+        return self._candidates.step([error] * self._candidates.size)
+
+    def complete(self, prepared, beta) -> float:
+        """u(k) = -Σ β_i u_i, added left to right, from :meth:`prepare`'s u_i(k) and β(k) (N floats)."""
+        total = beta[0] * prepared[0]
+        for b, u in zip(beta[1:], prepared[1:]):
+            total = total + b * u
+        return -total
 
 
 class PolePlacementController:
@@ -107,3 +134,27 @@ class PolePlacementController:
         r, s = solve_sylvester(matrix, rhs, self._degree)
         self._law.set_coefficients(s, r)
         return -self._law.step(error)
+
+    def one_run(self) -> OneRunPolePlacement:
+        """This controller of one run with floats in and out, as a node uses it."""
+        if self._batch != 1:
+            raise ValueError(f"a one-run controller needs a batch of 1, got {self._batch}")
+        return OneRunPolePlacement(self)
+
+
+class OneRunPolePlacement:
+    """A :class:`PolePlacementController` of one run with floats in and out (:class:`OneRunMixing`'s
+    interface). Its step stays on the arrays: it solves the design equation at every step."""
+
+    command = "theta_sigma"
+
+    def __init__(self, controller: PolePlacementController):
+        self._controller = controller
+
+    def prepare(self, error: float) -> float:
+        """e(k) as it is (the law's coefficients wait for θ̂(k))."""
+        return error
+
+    def complete(self, error: float, theta_hat) -> float:
+        """u(k) from e(k) and θ̂(k) (p floats)."""
+        return float(self._controller.complete(np.array([error]), np.asarray(theta_hat, dtype=float)[None])[0])

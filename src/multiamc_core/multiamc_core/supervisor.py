@@ -111,10 +111,10 @@ class OneRunOutput(NamedTuple):
         θσ(k).
     sigma : int
         σ(k), 0-based.
-    beta : tuple or list of float (N,), or None
+    beta : list of float (N,), or None
         β(θσ(k)); None without a mixer (APPC).
-    performance : sequence of float (M,)
-        J_1(k)..J_M(k).
+    performance : list of float (M,)
+        J_1(k)..J_M(k); not changed later.
     estimates : tuple of tuple of float (M, p)
         θ_1(k)..θ_M(k).
     """

@@ -1,5 +1,6 @@
-"""The supervisor of one run in Python floats (OneRunSupervisor and its parts' one-run twins) against the
-arrays: every output of every step, bit for bit (compared by repr, which tells -0.0 from 0.0)."""
+"""The supervisor and the controllers of one run in Python floats (OneRunSupervisor and its parts' one-run
+twins, OneRunMixing, OneRunPolePlacement) against the arrays: every output of every step, bit for bit
+(compared by repr, which tells -0.0 from 0.0)."""
 import pathlib
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 from multiamc_core.config import load_config
 from multiamc_core.estimators import EstimatorSettings, GradientEstimators
 from multiamc_core.family import AffinePlantFamily
-from multiamc_core.schemes import build_supervisor
+from multiamc_core.schemes import build_controller, build_supervisor
 from multiamc_core.simulation import simulate
 from multiamc_core.supervisor import OneRunOutput, OneRunSupervisor
 from multiamc_core.switching import HysteresisSwitch, PerformanceSignals
@@ -133,3 +134,33 @@ def test_a_batch_of_more_than_one_run_is_refused():
     cfg = load_config(CONFIG_DIR / "two_cart.yaml")
     with pytest.raises(ValueError, match="batch of 1, got 2"):
         OneRunSupervisor(build_supervisor(cfg, "multi-amc", ["ideal", "noisy"]))
+
+
+@pytest.mark.parametrize("path", ["two_cart.yaml", "two_cart_mass_grid.yaml"])
+def test_the_mixing_bank_in_floats_gives_the_arrays_bits(path):
+    cfg = load_config(CONFIG_DIR / path)
+    arrays, source = build_controller(cfg, "multi-amc", 1), build_controller(cfg, "multi-amc", 1)
+    arrays.reset()
+    source.reset()
+    twin = source.one_run()
+    rng = np.random.default_rng(5)
+    for k in range(500):
+        error, beta = rng.normal(scale=0.5), rng.dirichlet(np.ones(cfg.bank.size)).tolist()
+        expected = arrays.prepare(np.array([error]))
+        prepared = twin.prepare(error)
+        assert repr(prepared) == repr(expected[0].tolist()), f"u_i, step {k}"
+        assert repr(twin.complete(prepared, beta)) == repr(float(arrays.complete(expected, np.array([beta]))[0]))
+
+
+def test_the_pole_placement_controller_of_one_run_takes_and_gives_floats():
+    cfg = load_config(CONFIG_DIR / "two_cart.yaml")
+    arrays, source = build_controller(cfg, "appc", 1), build_controller(cfg, "appc", 1)
+    arrays.reset()
+    source.reset()
+    twin = source.one_run()
+    for k, theta in enumerate(np.linspace(0.05, 3.0, 40).tolist()):
+        error = 0.3 * np.sin(0.4 * k)
+        u = twin.complete(twin.prepare(error), (theta,))
+        assert isinstance(u, float) and u == float(arrays.step(np.array([error]), np.array([[theta]]))[0])
+    with pytest.raises(ValueError, match="batch of 1, got 2"):
+        build_controller(cfg, "appc", 2).one_run()

@@ -79,6 +79,15 @@ def ordered_dot(a, b) -> np.ndarray:
     return ordered_sum(np.multiply(a, b, dtype=float), axis=-1)  # every product at once; the sum keeps its order
 
 
+def ordered_dot_of_floats(a, b) -> float:
+    """:func:`ordered_dot` of one pair of float sequences in Python floats: a_0·b_0, then each a_j·b_j added
+    left to right (the same bits; unlike a sum started at 0.0, it keeps a −0.0 first product)."""
+    total = a[0] * b[0]
+    for x, y in zip(a[1:], b[1:]):
+        total = total + x * y
+    return total
+
+
 def exp(x) -> np.ndarray:
     """e^x element-wise with +, −, ×, ÷ only: error ≤ 2 ulp; results below e^-708 (subnormal) are 0;
     NaN stays NaN, e^-inf = 0, e^+inf = inf.

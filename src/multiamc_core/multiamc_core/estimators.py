@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arithmetic import ordered_dot, ordered_sum
+from .arithmetic import ordered_dot, ordered_dot_of_floats, ordered_sum
 from .family import AffinePlantFamily
-from .filters import FilterBank
+from .filters import FilterBank, OneRunFilterBank
 from .polynomials import max_root_modulus, pad_left
 
 
@@ -253,16 +253,10 @@ class OneRunEstimators:
             return [0.0] * len(self.theta)
         self._nd = self._delta0 * self._nd + u_prev * u_prev + self._previous_y * self._previous_y
         self._previous_y = y
-        dot = phi[0] * phi[0]
-        for f in phi[1:]:
-            dot = dot + f * f
-        ms2 = (1.0 + dot) + self._nd_weight * self._nd
+        ms2 = (1.0 + ordered_dot_of_floats(phi, phi)) + self._nd_weight * self._nd
         weighted = []
         for i, (theta, box) in enumerate(zip(self.theta, self._boxes)):
-            fitted = theta[0] * phi[0]
-            for t, f in zip(theta[1:], phi[1:]):
-                fitted = fitted + t * f
-            eps = (zeta - fitted) / ms2
+            eps = (zeta - ordered_dot_of_floats(theta, phi)) / ms2  # θ_iᵀφ
             e = eps * eps * ms2
             weighted.append(e)
             moves = self._dead_zone2 is None or e > self._dead_zone2
@@ -306,24 +300,13 @@ def _numerators(family) -> np.ndarray:
 def _impulse(numerator, lam, horizon: int) -> list[float]:
     """Impulse response of numerator/Λp (``numerator`` left-padded to Λp's length, descending powers).
 
-    Transposed direct form II in Python floats (scipy.signal.lfilter's recursion, in its order).
+    Transposed direct form II in Python floats (scipy.signal.lfilter's recursion, in its order), from rest.
     """
     lam = np.asarray(lam, dtype=float)
     num = pad_left(np.trim_zeros(np.asarray(numerator, dtype=float), "f"), lam.size)
-    b = [float(v) for v in num / lam[0]]
-    a = [float(v) for v in lam / lam[0]]
-    n = len(a) - 1
-    z = [0.0] * n
-    out = []
-    for t in range(horizon):
-        x = 1.0 if t == 0 else 0.0
-        y = z[0] + b[0] * x if n else b[0] * x
-        for m in range(n - 1):
-            z[m] = (z[m + 1] + b[m + 1] * x) - a[m + 1] * y
-        if n:
-            z[n - 1] = b[n] * x - a[n] * y
-        out.append(y)
-    return out
+    a = (lam / lam[0]).tolist()
+    response = OneRunFilterBank([(num / lam[0]).tolist()], [a], [[0.0] * (len(a) - 1)])
+    return [response.step([1.0 if t == 0 else 0.0])[0] for t in range(horizon)]
 
 
 def delay_error_gain(numerator, filter_poly, delay: int, delta0: float, horizon: int = 5000) -> float:

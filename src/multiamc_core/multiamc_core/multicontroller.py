@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arithmetic import ordered_dot
+from .arithmetic import ordered_dot, ordered_dot_of_floats
 from .design import SINGULAR_MARGIN, ControllerBank, SingularDesignError, singular_points, solve_sylvester, sylvester_system
 from .family import AffinePlantFamily, format_box, format_point
 from .filters import DirectFormFilter, FilterBank, OneRunFilterBank
@@ -60,10 +60,7 @@ class OneRunMixing:
 
     def complete(self, prepared, beta) -> float:
         """u(k) = -Σ β_i u_i, added left to right, from :meth:`prepare`'s u_i(k) and β(k) (N floats)."""
-        total = beta[0] * prepared[0]
-        for b, u in zip(beta[1:], prepared[1:]):
-            total = total + b * u
-        return -total
+        return -ordered_dot_of_floats(beta, prepared)
 
 
 class PolePlacementController:

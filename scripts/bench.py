@@ -13,7 +13,10 @@ cancels out); start-up time to the first step; the whole
 command `run_graph.py --duration 10` (bag and summary; the figures are drawn
 after it returns); real-time runs at
 Ts = 0.1 s and 10 ms with deadline misses and y→u latency, the 10 ms run's
-beside the ring's two hops, unpaced and paced at 10 ms; lock-step steps/s
+beside the ring's two hops, unpaced and paced at 10 ms; real time at 10 ms
+on a busy machine, the nodes at normal scheduling and at
+SCHED_FIFO, alternated, while one spinning process per core keeps every CPU
+busy (``--part busy``); lock-step steps/s
 without and with a live viewer (--foxglove), one that reads everything and one
 that reads nothing. Writes results/bench.md.
 """
@@ -73,11 +76,58 @@ def bench_in_process(config, sample_runs: int) -> list[str]:
     ]
 
 
-def _graph(config, overrides, mode, domain, live=None):
+def _graph(config, overrides, mode, domain, live=None, node_parameters=None):
     from multiamc_bringup.graph import Graph
     out = Path(tempfile.mkdtemp(prefix="multiamc-bench-"))
     return Graph(config, overrides, mode, "/bench", out, _cli.ROOT / "ros2_ws" / "install", domain_id=domain,
-                 live=live).run()
+                 live=live, node_parameters=node_parameters).run()
+
+
+def _steal_ms() -> float | None:
+    """CPU time the hypervisor has taken from this machine's CPUs since boot, all CPUs (ms; /proc/stat's steal
+    column, in USER_HZ ticks of 10 ms), or None where there is no /proc/stat."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+    except OSError:
+        return None
+    return int(fields[8]) * 1e3 / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else None
+
+
+def _scheduling(result) -> str:
+    from multiamc_graph.scheduling import describe
+    return describe({name: r["scheduling"] for name, r in result.node_reports.items() if r.get("scheduling")})
+
+
+def bench_busy(config_path, seconds: float, pairs: int) -> list[str]:
+    """Real time at 10 ms beside CPU-bound neighbours (one process per core, each spinning at normal priority):
+    the nodes at normal scheduling (rt_priority 0) and at SCHED_FIFO 50 (the default), alternated."""
+    overrides = {"sample_time": 0.01, "scenario.duration": seconds}
+    config = _cli.load_config_or_exit(config_path, overrides)
+    cores = os.cpu_count() or 1
+    lines = [f"## Real time at 10 ms on a busy machine ({seconds:g} s runs, alternated)", "",
+             f"{cores} processes (one per core) spin at normal priority through each run, so that the graph's "
+             f"processes compete with them for every CPU.", "",
+             "| run | nodes' scheduling | deadline misses | y sent → u sent p50 / p99 / max (ms) | "
+             "hypervisor's steal during the run (ms) |", "|---|---|---|---|---|"]
+    neighbours = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(cores)]
+    try:
+        for i in range(2 * pairs):
+            priority = 0 if i % 2 == 0 else 50
+            print(f"bench: 10 ms on a busy machine, rt_priority {priority} ...", file=sys.stderr, flush=True)
+            before = _steal_ms()
+            result = _graph(config, overrides, "realtime", 120 + i, node_parameters={"*": {"rt_priority": priority}})
+            after = _steal_ms()
+            rep, path = result.plant_report, result.plant_report["path_latency_ms"]
+            steal = f"{after - before:.0f}" if before is not None and after is not None else "—"
+            lines.append(f"| {i // 2 + 1} | {_scheduling(result)} | {rep['deadline_misses']} | {path['p50']:.2f} / "
+                         f"{path['p99']:.2f} / {path['max']:.1f} | {steal} |")
+    finally:
+        for neighbour in neighbours:
+            neighbour.kill()
+            neighbour.wait()
+    return lines + ["", "SCHED_FIFO needs root or an RLIMIT_RTPRIO of at least 50 (`ulimit -r`); where the nodes "
+                        "could not take it, both rows say normal. Steal is time the hypervisor ran other machines "
+                        "on this one's CPUs: no priority inside the machine wins it back.", ""]
 
 
 def _viewer(port: int, read: bool, stop) -> None:
@@ -259,7 +309,8 @@ def bench_graph(config_path, realtime_s: float, fast_realtime_s: float, lockstep
         result = _graph(config, overrides, mode, 150 + i % 50)
         rep = result.plant_report
         lat, path = rep["latency_ms"], rep["path_latency_ms"]
-        lines.append(f"| {label} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
+        scheduling = f" ({_scheduling(result)})" if mode == "realtime" else ""
+        lines.append(f"| {label}{scheduling} | {rep['steps']} | {rep['wall_s']:.2f} s | {rep['steps_per_s']:,.0f} | "
                      f"{result.startup_s:.2f} s | {rep['deadline_misses']} | "
                      f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} | {path['p50']:.2f} / {path['p99']:.2f} |")
     lines += ["", "Goals: start-up ≤ 1.5 s; real time at 0.1 s and at 10 ms: 0 misses; at 10 ms the path y sent → "
@@ -302,10 +353,13 @@ def _realtime_yardsticks(lat: dict, path: dict, seconds: float) -> list[str]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default=str(_cli.DEFAULT_CONFIG))
-    parser.add_argument("--part", choices=("all", "in-process", "ring", "cpu", "command", "graph", "viewer"), default="all")
+    parser.add_argument("--part", choices=("all", "in-process", "ring", "cpu", "command", "graph", "busy", "viewer"),
+                        default="all")
     parser.add_argument("--sample-runs", type=int, default=12, help="single runs timed for the per-run loop (default 12)")
     parser.add_argument("--realtime-s", type=float, default=300.0, help="real-time run at Ts = 0.1 s, seconds (default 300)")
     parser.add_argument("--fast-realtime-s", type=float, default=60.0, help="real-time run at Ts = 10 ms, seconds (default 60)")
+    parser.add_argument("--busy-s", type=float, default=20.0,
+                        help="each real-time run at 10 ms on the busy machine, seconds (default 20; 0: none)")
     parser.add_argument("--lockstep-repeats", type=int, default=3, help="lock-step runs (the machine is noisy; default 3)")
     parser.add_argument("--pairs", type=int, default=3, help="ring/graph pairs and whole-command runs (default 3)")
     parser.add_argument("--out", default=str(_cli.ROOT / "results" / "bench.md"))
@@ -326,6 +380,8 @@ def main(argv=None) -> int:
         lines += bench_command(args.pairs)
     if args.part in ("all", "graph"):
         lines += bench_graph(args.config, args.realtime_s, args.fast_realtime_s, args.lockstep_repeats)
+    if args.part in ("all", "busy") and args.busy_s > 0:
+        lines += bench_busy(args.config, args.busy_s, args.pairs)
     if args.part in ("all", "viewer"):
         lines += bench_viewer(args.config, args.pairs)
     text = "\n".join(lines)

@@ -69,6 +69,8 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
         "deadline_misses": report.get("deadline_misses"), "latency_ms": report.get("latency_ms"),
         "path_latency_ms": report.get("path_latency_ms"),
         "steps_per_s": report.get("steps_per_s"), "plant": graph.plant, "node_start": graph.start_methods(),
+        "scheduling": {name: graph.reports[name]["scheduling"] for name in graph.nodes
+                       if graph.reports.get(name, {}).get("scheduling")},
     }
     for key in ("rms", "convergence_s", "switches", "final_sigma", "final_theta_sigma", "diverged"):
         summary[key] = None if metrics is None else metrics.get(key)
@@ -132,6 +134,9 @@ def print_summary(config, summary: dict, out: Path) -> None:
     if path.get("p50") is not None:
         print(f"    of it y(k) sent → u(k) sent      : {path['p50']:.2f} / {path['p99']:.2f} / {path['max']:.2f} ms "
               f"(y → supervisor → β → controller)")
+    if summary.get("mode") == "realtime" and summary.get("scheduling"):
+        from multiamc_graph.scheduling import describe
+        print(f"  scheduling                         : {describe(summary['scheduling'])}")
     if summary.get("startup_s") is not None:
         print(f"  start-up to first step, wall time  : {summary['startup_s']:.2f} s, {summary['wall_s']:.2f} s")
     rejected = {f"{n}/{t}": c for n, r in summary.get("rejected", {}).items() for t, c in r.items()}
@@ -149,8 +154,9 @@ def run_one(config, overrides, args, out: Path, interrupts, live=None) -> dict:
     from multiamc_bag import BagError, read_bag, run_metrics
     from multiamc_bringup.graph import Graph, GraphError  # rclpy loads in Graph.run, after its nodes are forked
     try:
+        priority = {} if args.rt_priority is None else {"*": {"rt_priority": args.rt_priority}}
         graph = Graph(config, overrides, args.mode, args.namespace, out, INSTALL, args.domain_id,
-                      interrupts=interrupts, plant=args.plant, plant_timeout=args.plant_timeout, live=live)
+                      node_parameters=priority, interrupts=interrupts, plant=args.plant, plant_timeout=args.plant_timeout, live=live)
     except GraphError as exc:
         _cli.fail(str(exc), code=1)
 
@@ -222,6 +228,11 @@ def check_arguments(args) -> None:
         _cli.fail(f"--out {args.out}: already holds files (a previous run?); choose a new or empty folder")
     if not (INSTALL / "setup.bash").exists():
         _cli.fail(f"{INSTALL / 'setup.bash'} not found: build the workspace first (./scripts/build)")
+    if args.rt_priority is not None and args.mode != "realtime":
+        _cli.fail(f"--rt-priority {args.rt_priority}: real-time scheduling is for --mode realtime (lock-step "
+                  f"has no deadlines)")
+    if args.rt_priority is not None and not 0 <= args.rt_priority <= 99:
+        _cli.fail(f"--rt-priority {args.rt_priority}: 0 (normal scheduling) or a SCHED_FIFO priority 1-99")
     if not args.plant_timeout > 0:
         _cli.fail(f"--plant-timeout {args.plant_timeout:g}: must be > 0 seconds")
     if args.foxglove is not None:
@@ -263,6 +274,10 @@ def main(argv=None, interrupts=None) -> int:
     interrupts = interrupts or Interrupts("run_graph.py")
     parser = scenario_parser(__doc__)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep", help="default: lockstep")
+    parser.add_argument("--rt-priority", type=int, metavar="PRIORITY",
+                        help="--mode realtime: the SCHED_FIFO priority (1-99) of every thread of the three nodes, "
+                             "where the system permits it (root, or `ulimit -r` at least PRIORITY), else normal "
+                             "scheduling and a warning; 0: normal scheduling (default: 50)")
     parser.add_argument("--namespace", default="/multiamc", help="ROS 2 namespace of the graph (default: %(default)s)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
     parser.add_argument("--out", type=Path,

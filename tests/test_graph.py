@@ -6,6 +6,8 @@ import pytest
 from multiamc_core.config import load_config
 from domains import INSTALL, ROOT, next_domain_id
 from multiamc_core.simulation import simulate
+from multiamc_graph.scheduling import rtprio_limit
+from multiamc_graph.testing import fifo_permitted, this_process_may_use_fifo
 
 
 
@@ -110,9 +112,48 @@ def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, t
     assert "/clock" not in result.recording.values  # sim time is lock-step only
     # a process's first log line costs 17-40 ms (rclpy's logger looks its caller up with inspect): each node
     # writes it before the loop, so that no line during the loop (the plant's "running", a warning) pays it
+    # each node's threads run at SCHED_FIFO 50 (the default rt_priority) where the kernel permits it
+    fifo = this_process_may_use_fifo(50)
     for role in ("plant", "supervisor", "controller"):
         lines = (tmp_path / "logs" / f"{role}.log").read_text().splitlines()
-        assert lines and lines[0].endswith(f"[equiv.{role}]: up: realtime, Ts = 0.1 s"), (role, lines[:2])
+        scheduling = "SCHED_FIFO 50" if fifo else "normal scheduling"
+        assert lines and lines[0].endswith(f"[equiv.{role}]: up: realtime, Ts = 0.1 s, {scheduling}"), (role, lines[:2])
+        report = result.node_reports[role]["scheduling"]
+        if fifo:
+            assert report["policy"] == "SCHED_FIFO" and report["priority"] == 50
+            assert report["fifo_threads"] == report["threads"] >= 4, report  # the middleware's threads too
+        else:
+            assert report["policy"] == "normal" and "not permitted" in report["reason"]
+
+
+def test_a_realtime_run_without_permission_for_fifo_runs_at_normal_scheduling_and_says_so(workspace, tmp_path):
+    """As a user without CAP_SYS_NICE or `ulimit -r` runs it: each node warns once, the summary names it."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+    if shutil.which("setpriv") is None:
+        pytest.skip("setpriv (util-linux) is not installed: cannot drop CAP_SYS_NICE")
+    denied = ["setpriv", "--bounding-set=-sys_nice"]
+    probe = subprocess.run([*denied, "true"], capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip(f"setpriv cannot drop CAP_SYS_NICE here: {probe.stderr.strip()}")
+    if fifo_permitted(60, 0, rtprio_limit()):
+        pytest.skip("this user's RLIMIT_RTPRIO permits SCHED_FIFO 60 without CAP_SYS_NICE")
+    run = tmp_path / "run"
+    done = subprocess.run([*denied, sys.executable, str(ROOT / "scripts" / "run_graph.py"), "--mode", "realtime",
+                           "--duration", "1", "--rt-priority", "60", "--no-figures", "--out", str(run),
+                           "--domain-id", str(next_domain_id())], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((run / "summary.json").read_text())
+    assert {name: report["policy"] for name, report in summary["scheduling"].items()} == {
+        "plant": "normal", "supervisor": "normal", "controller": "normal"}
+    assert "scheduling                         : normal (SCHED_FIFO 60 not permitted" in done.stdout
+    for role in ("plant", "supervisor", "controller"):
+        log = (run / "logs" / f"{role}.log").read_text()
+        assert "up: realtime, Ts = 0.1 s, normal scheduling" in log
+        assert log.count("running without real-time priority: SCHED_FIFO 60 not permitted") == 1, log
+    assert "Traceback" not in done.stderr
 
 
 def test_the_demo_command_prints_a_summary(workspace, tmp_path):

@@ -19,6 +19,9 @@ def _run(*args, timeout=60):
     (["--namespace", "bad ns"], "--namespace 'bad ns'"),
     (["--namespace", "multiamc"], "--namespace 'multiamc'"),
     (["--namespace", "/1abc"], "--namespace '/1abc'"),
+    (["--mode", "realtime", "--rt-priority", "100"], "--rt-priority 100: 0 (normal scheduling) or a SCHED_FIFO"),
+    (["--mode", "realtime", "--rt-priority", "-1"], "--rt-priority -1"),
+    (["--rt-priority", "50"], "--rt-priority 50: real-time scheduling is for --mode realtime"),
 ])
 def test_bad_graph_arguments_are_named_and_nothing_is_created(tmp_path, args, flag):
     out = tmp_path / "run"

@@ -30,6 +30,7 @@ from .executors import MessageAndInfo, make_executor
 from .guard import InputGuard
 from .environment import PARENT_ENV, STOP_SIGNALS, EnvironmentProblem, environment_domain_id, middleware_defaults
 from .parameters import UsageError, command_line_parameters, process_parameters, scenario_configuration, use_sim_time
+from .scheduling import Scheduling, run_at_fifo
 from .settle import UNLISTED, ReaderSettle, participant_of
 from .strangers import node_names
 from .topics import TOPICS, loop_qos, message_class, quiet_events, subscriber_count
@@ -83,6 +84,7 @@ class GraphNode(Node):
         self.outcome: BaseException | None = None
         self.done = False
         self.loop_publishers = []
+        self.scheduling: Scheduling | None = None  # set by main before the loop (real-time mode)
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
         """rclpy's, except that the type-description service defaults to off (``-p
@@ -305,9 +307,16 @@ def main(node_class, args=None) -> int:
         node = node_class(argv)
         executor = make_executor(node.runtime["executor"], warn=node.get_logger().warning)
         executor.add_node(node)
+        up = f"up: {node.runtime['mode']}, Ts = {node.config.sample_time:g} s"
+        if not node.lockstep:  # every thread there is now: the executor's and the middleware's
+            node.scheduling = run_at_fifo(node.runtime["rt_priority"])
+            up += f", {node.scheduling}"
         # the process's first log line costs 17-40 ms here (rclpy's logger finds its caller with inspect, which
         # scans every loaded module the first time): paid now, not by a line or a warning during the loop
-        node.get_logger().info(f"up: {node.runtime['mode']}, Ts = {node.config.sample_time:g} s")
+        node.get_logger().info(up)
+        if node.scheduling is not None and node.scheduling.priority and not node.scheduling.applied:
+            node.get_logger().warning(f"running without real-time priority: {node.scheduling.reason}; a busy "
+                                      f"machine delays this node's callbacks (deadline misses)")
         while not node.done and stop.signal is None and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         if node.outcome is None and stop.signal is None:  # done: serve the repairs of what a reader lost
@@ -339,7 +348,8 @@ def _shutdown(node: GraphNode | None, executor=None, code: int = 0) -> int:
             try:
                 with open(tmp, "w", encoding="utf-8") as f:
                     # cpu_s: all threads, DDS's too; exit_code: for an orchestrator, should the alarm below end us
-                    json.dump({**node.report(), "cpu_s": time.process_time(), "exit_code": code}, f)
+                    json.dump({**node.report(), "scheduling": node.scheduling.report() if node.scheduling else None,
+                               "cpu_s": time.process_time(), "exit_code": code}, f)
                 os.replace(tmp, path)  # a reader (on another host too) sees the whole report or none
             except OSError as exc:
                 with contextlib.suppress(OSError):

@@ -39,6 +39,9 @@ PROCESS_PARAMETERS = {
                                     "graph's topics, so that peers already running are discovered (0: an "
                                     "orchestrator has looked)"),
     "command_wait": (0.5, "real-time controller: fraction of Ts to wait for β(k) after y(k), then hold the last β"),
+    "rt_priority": (50, "real-time mode: SCHED_FIFO priority (1-99) of every thread of the node where the system "
+                        "permits it (root, or `ulimit -r` at least this), else normal scheduling and a warning; "
+                        "0: normal scheduling. Lock-step ignores it"),
     "executor": ("events", "what spins the node: events (rclpy's EventsExecutor, about 3x less CPU per "
                            "callback) or single (the SingleThreadedExecutor)"),
     "inject_fault_at": (-1, "test facility: the step at which the node publishes a bad value (-1: never)"),
@@ -89,6 +92,9 @@ def process_parameters(node, given: dict) -> dict:
         raise UsageError(f"parameter mode: must be one of {', '.join(MODES)}, got {values['mode']!r}")
     if values["executor"] not in EXECUTORS:
         raise UsageError(f"parameter executor: must be one of {', '.join(EXECUTORS)}, got {values['executor']!r}")
+    if not 0 <= values["rt_priority"] <= 99:
+        raise UsageError(f"parameter rt_priority: must be 0 (normal scheduling) or a SCHED_FIFO priority 1-99, "
+                         f"got {values['rt_priority']!r}")
     for name in ("match_timeout", "step_timeout", "command_wait"):
         if not values[name] > 0:
             raise UsageError(f"parameter {name}: must be > 0, got {values[name]!r}")

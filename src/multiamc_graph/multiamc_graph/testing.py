@@ -1,5 +1,6 @@
-"""Graph nodes in-process on real rclpy, for the nodes' tests: a domain of its own per test, every node
-destroyed after (a node left over would still match the next test's)."""
+"""What the nodes' tests share: graph nodes in-process on real rclpy, a domain of its own per test, every node
+destroyed after (a node left over would still match the next test's); whether the kernel lets a process use
+SCHED_FIFO."""
 from __future__ import annotations
 
 import itertools
@@ -98,3 +99,19 @@ class RclpyHarness:
         while self._contexts:
             rclpy.try_shutdown(context=self._contexts.pop())
         rclpy.try_shutdown()
+
+
+CAP_SYS_NICE = 23  # its bit in /proc/<pid>/status's CapEff
+
+
+def fifo_permitted(priority: int, cap_effective: int, rtprio_limit: int | None) -> bool:
+    """The kernel's rule (sched(7)) for a thread's move to SCHED_FIFO at ``priority``: CAP_SYS_NICE in the
+    effective capabilities, or a soft RLIMIT_RTPRIO (None: unlimited) of at least the priority."""
+    return bool(cap_effective >> CAP_SYS_NICE & 1) or rtprio_limit is None or rtprio_limit >= priority
+
+
+def this_process_may_use_fifo(priority: int) -> bool:
+    """:func:`fifo_permitted` for this process (and the children it starts as it is)."""
+    from .scheduling import rtprio_limit
+    status = dict(line.split(":\t", 1) for line in open("/proc/self/status").read().splitlines() if ":\t" in line)
+    return fifo_permitted(priority, int(status["CapEff"], 16), rtprio_limit())

@@ -18,6 +18,7 @@ HANGING_TEARDOWN = textwrap.dedent("""
     class Stuck:
         runtime = {"report_path": sys.argv[1]}
         outcome = None
+        scheduling = None
         def get_logger(self):
             raise AssertionError("nothing to log")
         def report(self):
@@ -51,6 +52,7 @@ WRITES_ITS_REPORT = textwrap.dedent("""
     class Done:
         runtime = {"report_path": sys.argv[1]}
         outcome = None
+        scheduling = None
         def get_logger(self):
             return types.SimpleNamespace(error=lambda message: print("error:", message))
         def report(self):

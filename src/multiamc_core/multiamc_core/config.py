@@ -284,6 +284,10 @@ class _Reader:
         """One point of the box [lower, upper] ⊂ R^p: a number for p = 1, a list of p numbers otherwise."""
         if p == 1:
             omega = [float(lower[0]), float(upper[0])]
+            given = self.get(section, name, default)
+            if isinstance(given, (list, tuple)):
+                self.fail(name, f"must be a finite number (this file has one unknown parameter), got a list of "
+                                f"{len(given)}: {given!r}")
             return np.array([self.number(section, name, default, rule=f"inside Ω = {omega}",
                                          check=lambda v: omega[0] <= v <= omega[1])])
         value = self.vector(section, name, default, length=p)
@@ -317,7 +321,21 @@ INT64_MAX = 2 ** 63 - 1
 
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader reading a file as rcl's parameter parser does: ``1e-9`` (no dot, no sign in the
-    exponent) is a number, and anchors and aliases (``&a`` / ``*a``), which rcl refuses, are refused here too."""
+    exponent) is a number, and anchors and aliases (``&a`` / ``*a``), which rcl refuses, are refused here too.
+    A key given twice in one mapping is refused (YAML would keep the last one without a word)."""
+
+    def construct_mapping(self, node, deep=False):
+        first = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                earlier = first.setdefault(key, key_node)
+            except TypeError:  # an unhashable key: the safe loader's own error says so
+                continue
+            if earlier is not key_node:
+                raise yaml.MarkedYAMLError(None, None, f"{key!r} is given twice (first at line "
+                                           f"{earlier.start_mark.line + 1}); write each key once", key_node.start_mark)
+        return super().construct_mapping(node, deep)
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):

@@ -76,3 +76,25 @@ def test_every_shipped_field_has_a_description(name):
     fields = [f for body in doc.values() for f in _leaf_names(body["ros__parameters"])]
     undescribed = [f for f in fields if describe_field(f).startswith("configuration field")]
     assert fields and not undescribed
+
+
+def test_a_key_given_twice_is_refused_naming_it_and_both_lines():
+    text = CONFIG.read_text()
+    lines = text.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.strip().startswith("pole:"))
+    indent = lines[at][:len(lines[at]) - len(lines[at].lstrip())]
+    doubled = "\n".join(lines[:at + 1] + [f"{indent}pole: 0.7"] + lines[at + 1:]) + "\n"
+    with pytest.raises(ConfigError, match=rf"not valid YAML at line {at + 2}, column {len(indent) + 1}: 'pole' is "
+                                          rf"given twice \(first at line {at + 1}\); write each key once"):
+        parse_config(doubled, "x.yaml")
+    section = text + "/**/supervisor:\n  ros__parameters:\n    estimator:\n      gain: 5.0\n"
+    with pytest.raises(ConfigError, match=r"'/\*\*/supervisor' is given twice \(first at line \d+\)"):
+        parse_config(section, "x.yaml")
+    with pytest.raises(ConfigError, match=r"'a' is given twice \(first at line 1\)"):
+        parse_config("{a: 1, a: 2}", "x.yaml")
+
+
+def test_a_point_of_p_components_in_a_one_parameter_file_is_named_as_such():
+    with pytest.raises(ConfigError, match=r"scenario.theta: must be a finite number \(this file has one unknown "
+                                          r"parameter\), got a list of 2: \[0.05, 0.1\]"):
+        load_config(CONFIG, {"scenario.theta": [0.05, 0.1]})

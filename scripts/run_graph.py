@@ -56,6 +56,11 @@ def strict(value):
     return value
 
 
+#: An incomplete run's metrics over the steps its bag holds (multiamc_bag.run_metrics), in summary.json's "held".
+HELD_METRICS = ("steps_held", "held_s", "rms_held", "rms_held_s", "switches_held", "last_sigma", "last_theta_sigma",
+                "y_held_s", "diverged_held")
+
+
 def summary_of(config, graph, result, metrics: dict | None, error: str | None = None) -> dict:
     """What summary.json holds: only what this run's own nodes and recorder did (metrics None: nothing could be
     measured; ``error``: why the run failed)."""
@@ -74,6 +79,10 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
     }
     for key in ("rms", "convergence_s", "switches", "final_sigma", "final_theta_sigma", "diverged"):
         summary[key] = None if metrics is None else metrics.get(key)
+    if metrics is not None and not metrics.get("complete", True):  # what the steps the bag holds do tell
+        summary["held"] = {key: metrics.get(key) for key in HELD_METRICS}
+    if error is None and result is not None and result.failures:
+        error = "; ".join(result.failures)  # a node failed and the loop went on without it: the run failed
     summary["error"] = error
     if result is None:
         from multiamc_bringup.graph import foreign_counts
@@ -167,7 +176,8 @@ def run_one(config, overrides, args, out: Path, interrupts, live=None) -> dict:
         result = graph.run()
     except GraphError as exc:
         write_summary(out, summary_of(config, graph, None, partial_metrics(graph), str(exc)), interrupts)
-        _cli.fail(f"{exc} (logs in {out / 'logs'}; {graph.bag_state}; summary in {out / 'summary.json'})", code=1)
+        logs = f"logs in {out / 'logs'}; " if (out / "logs").is_dir() else ""
+        _cli.fail(f"{exc} ({logs}{graph.bag_state}; summary in {out / 'summary.json'})", code=1)
     except Interrupted:
         write_summary(out, summary_of(config, graph, None, partial_metrics(graph)), interrupts)
         print(f"interrupted after {graph.steps_completed()} of {config.steps} steps: every node was stopped; "
@@ -206,6 +216,19 @@ def draw_in_background(bags: list, folder: Path, log: Path) -> None:
     print(f"figures: {folder} (being drawn from the bag in the background, pid {child.pid}; log {log})")
 
 
+def refused_run(out: Path) -> bool:
+    """Whether ``out`` holds only the summary.json of a run refused before its start (no step, an error): a
+    retry may write there."""
+    if [p.name for p in out.iterdir()] != ["summary.json"]:
+        return False
+    try:
+        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(summary, dict) and summary.get("steps_completed") == 0 and bool(summary.get("error")) \
+        and not summary.get("interrupted")
+
+
 def check_arguments(args) -> None:
     """Refuse bad graph arguments before anything is created (exit 2, naming the flag)."""
     if not _NAMESPACE.match(args.namespace):
@@ -224,7 +247,7 @@ def check_arguments(args) -> None:
                   f"must stay within ROS 2's 255)")
     if args.out is not None and args.out.is_symlink() and not args.out.exists():
         _cli.fail(f"--out {args.out}: a dangling symbolic link (to {os.readlink(args.out)}); give a folder")
-    if args.out is not None and args.out.is_dir() and any(args.out.iterdir()):
+    if args.out is not None and args.out.is_dir() and any(args.out.iterdir()) and not refused_run(args.out):
         _cli.fail(f"--out {args.out}: already holds files (a previous run?); choose a new or empty folder")
     if not (INSTALL / "setup.bash").exists():
         _cli.fail(f"{INSTALL / 'setup.bash'} not found: build the workspace first (./scripts/build)")
@@ -263,7 +286,10 @@ def require_room(config, out: Path, runs: int) -> None:
     import shutil
     from multiamc_bringup.graph import estimate_bag_bytes
     folder = next(p for p in (out, *out.parents) if p.exists())
-    need, free = runs * estimate_bag_bytes(config), shutil.disk_usage(folder).free
+    usage = shutil.disk_usage(folder)
+    if usage.total == 0:  # /proc, /sys: no disk; the folder check that follows says why nothing can go there
+        return
+    need, free = runs * estimate_bag_bytes(config), usage.free
     if need > free:
         _cli.fail(f"--out {out}: {runs} bag(s) of {config.steps} steps need about {need / 1e9:.3g} GB "
                   f"(~{need / runs / config.steps:.0f} bytes a step), and only {free / 1e9:.3g} GB are free there")

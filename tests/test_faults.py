@@ -138,7 +138,7 @@ def test_controller_killed_in_realtime_the_plant_holds_u(workspace, default_conf
 def test_supervisor_killed_in_lockstep_stops_the_run_with_a_readable_bag(workspace, default_config_path, tmp_path):
     config, graph = _graph(default_config_path, tmp_path, duration=200.0)
     signal_when(graph, "supervisor", 300, signal.SIGKILL)
-    with pytest.raises(GraphError, match="node supervisor exited with code -9"):
+    with pytest.raises(GraphError, match=r"node supervisor was killed by SIGKILL \(exit code -9\)"):
         graph.run()
     assert all(p.poll() is not None for p in graph.procs.values())
     run = read_bag(tmp_path / "bag", complete=False)
@@ -150,7 +150,7 @@ def test_a_node_that_does_not_match_is_named_with_its_topic(workspace, default_c
                            node_parameters={"*": {"match_timeout": 5.0}})
     started = time.monotonic()
     # the first node to give up is named, with the topic that did not match
-    with pytest.raises(GraphError, match=r"node (plant|supervisor) exited with code 3 during start-up: .*"
+    with pytest.raises(GraphError, match=r"node (plant|supervisor) exited with code 3 during start-up; its log ends: .*"
                                          r"topic /faults/(y|beta|diagnostics): [0-2] of [23] expected subscribers"
                                          r" matched within 5 s"):
         graph.run()

@@ -93,6 +93,9 @@ def test_stopping_the_orchestrator_closes_the_bag(workspace, tmp_path, signals):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["interrupted"] is True and 5 <= summary["steps_completed"] <= len(run.y)
     assert run.scenario["interrupted"] is True and run.scenario["steps_completed"] == summary["steps_completed"]
+    held = summary["held"]  # the whole run's metrics are n/a; these are over the steps the bag holds
+    assert summary["rms"] is None and 5 <= held["steps_held"] <= len(run.y) and held["rms_held"] > 0
+    assert held["last_sigma"] is not None and held["diverged_held"] is False
     logs = "".join(p.read_text() for p in (tmp_path / "run" / "logs").glob("*.log"))
     assert "Traceback" not in logs and "stopped by SIGINT" in logs
 

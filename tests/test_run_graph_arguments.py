@@ -1,4 +1,5 @@
 """run_graph.py refuses bad arguments before it creates anything: one line naming the flag, exit 2, no traceback."""
+import json
 import subprocess
 import sys
 
@@ -50,8 +51,30 @@ def test_out_holding_a_previous_run_is_refused(tmp_path):
 
 def test_out_that_cannot_be_created_is_refused(tmp_path):
     result = _run("--out", "/proc/multiamc/run")
-    assert result.returncode == 2 and "--out /proc/multiamc/run" in result.stderr
-    assert "Traceback" not in result.stderr
+    assert result.returncode == 2 and "--out /proc/multiamc/run: cannot create folder" in result.stderr
+    assert "GB are free" not in result.stderr and "Traceback" not in result.stderr
+
+
+def test_out_holding_only_a_refused_runs_summary_may_be_given_again(tmp_path):
+    """A run refused before its start (another graph held the namespace) leaves only its summary.json, with the
+    error: the same --out works once the namespace is free, and the summary is the new run's."""
+    from domains import next_domain_id
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({"steps_completed": 0, "error": "namespace /multiamc on "
+                                                  "ROS_DOMAIN_ID 5 is in use by another graph", "interrupted": False}))
+    result = _run("--out", str(out), "--domain-id", str(next_domain_id()), timeout=120)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["error"] is None and summary["steps_completed"] == 10
+
+
+def test_out_holding_a_finished_runs_summary_is_refused(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({"steps_completed": 10, "error": None}))
+    result = _run("--out", str(out))
+    assert result.returncode == 2 and "previous run" in result.stderr
 
 
 def test_a_bad_scenario_field_names_the_file_and_field(tmp_path):

@@ -118,6 +118,8 @@ def test_a_second_graph_in_the_same_namespace_and_domain_is_refused_naming_the_f
     s = summary(outs["B"])
     assert s["steps_completed"] == 0 and "in use by another graph" in s["error"]
     assert not (outs["B"] / "bag").exists()  # it took nothing of A's
+    assert [p.name for p in outs["B"].iterdir()] == ["summary.json"]  # what it did not make, it does not name
+    assert f"logs in {outs['B'] / 'logs'}" not in b.stderr
 
 
 def test_the_first_graph_completes_untouched_and_states_only_what_its_own_nodes_did(three_graphs):
@@ -158,9 +160,7 @@ def test_a_strangers_clock_samples_leave_the_bag_whole(three_graphs):
 
 
 def test_the_claim_goes_with_the_graph(three_graphs):
-    import fcntl
-    with open(three_graphs["claim"]) as f:  # A has ended: the lock is free again
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    assert not three_graphs["claim"].exists()  # A has ended: its lock file is gone with it
 
 
 def test_analyze_bag_json_on_a_full_disk_is_one_line_and_the_metrics_were_printed(three_graphs):

@@ -542,7 +542,7 @@ class Graph:
                 self.dead.add(name)
                 steps = recording.count("y")
                 when = f"during the run at step {steps}" if steps else "during start-up"
-                message = f"node {name} exited with code {self.exit_code(name)} {when}: {self.log_tail(name)}"
+                message = f"node {name} {self.how_it_ended(name)} {when}; its log ends: {self.log_tail(name)}"
                 if self.mode == "lockstep":
                     raise GraphError(message)
                 if name == "supervisor" and len(self.restarts) < MAX_RESTARTS:
@@ -560,7 +560,7 @@ class Graph:
                 raise GraphError("the run did not finish in time")
         if plant is not None and self.exit_code("plant") != 0:
             when = "during the run" if recording.count("y") else "during start-up"
-            raise GraphError(f"node plant exited with code {self.exit_code('plant')} {when}: {self.log_tail('plant')}")
+            raise GraphError(f"node plant {self.how_it_ended('plant')} {when}; its log ends: {self.log_tail('plant')}")
 
     def _until_next_look(self) -> float:
         """Seconds to record before the next round of checks: LOOK_S, but while the stranger check is pending,
@@ -671,6 +671,16 @@ class Graph:
         if code == -signal.SIGALRM:
             return self._report(name).get("exit_code", code)
         return code
+
+    def how_it_ended(self, name: str) -> str:
+        """'exited with code N', or for a process a signal ended, 'was killed by SIGNAME (exit code -N)'."""
+        code = self.exit_code(name)
+        if code is not None and code < 0:
+            try:
+                return f"was killed by {signal.Signals(-code).name} (exit code {code})"
+            except ValueError:
+                pass
+        return f"exited with code {code}"
 
     def _completed(self, name: str) -> bool:
         """A node that ended by itself after the last step (exit 0, its report says so)."""

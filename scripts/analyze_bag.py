@@ -40,6 +40,7 @@ if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 13
 import argparse
 import json
 import math
+import os
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -50,7 +51,9 @@ import _cli
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bags", nargs="+", metavar="BAG", help="bag directories (metadata.yaml + .mcap)")
-    parser.add_argument("--out", help="folder for the figures (default: figures/ next to the first readable bag)")
+    parser.add_argument("--out", help="folder for the figures (default: figures/ in the run folder that holds the "
+                                      "bag; for bags of several runs, in the folder that holds those run folders, "
+                                      "e.g. OUT/figures for run_graph.py --compare's OUT/<scheme>/bag)")
     parser.add_argument("--no-figures", action="store_true", help="print the metrics only")
     parser.add_argument("--json", metavar="PATH",
                         help="also write the scenarios and metrics of all bags as strict JSON (null for n/a)")
@@ -158,6 +161,18 @@ def summary(run, metrics: dict, held) -> str:
     return "\n".join(lines)
 
 
+def default_figures_folder(runs) -> Path:
+    """figures/ in the run folder holding the bag, or for several runs' bags in the folder holding their run
+    folders: never a run's own figures/, which the overlay's file names would overwrite."""
+    folders = sorted({Path(run.path).resolve().parent for run in runs})
+    if len(folders) == 1:
+        return folders[0] / "figures"
+    common = Path(os.path.commonpath(folders))
+    if common == Path(common.anchor):
+        _cli.fail(f"the bags' run folders have nothing in common but {common}: give --out for the figures")
+    return common / "figures"
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     # Outputs first: an unwritable path fails now, not after the analysis.
@@ -195,11 +210,8 @@ def main(argv=None) -> int:
         print(f"metrics written to {args.json}")
     if runs and not args.no_figures:
         from multiamc_bag.figures import plot_runs
-        if args.out:
-            out = Path(args.out)
-        else:
-            out = _cli.require_output_dir(Path(runs[0].path).resolve().parent / "figures",
-                                          "figures folder (the default of --out)")
+        out = Path(args.out) if args.out else _cli.require_output_dir(
+            default_figures_folder(runs), "figures folder (the default of --out)")
         groups = defaultdict(list)
         for run in runs:
             theta = run.scenario.get("theta")

@@ -332,3 +332,28 @@ def test_output_into_a_closed_pipe_is_no_traceback(good_bag):
         err = proc.stderr.read().decode()
         assert proc.wait(timeout=120) in (0, -signal.SIGPIPE), err
         assert "Traceback" not in err and "BrokenPipeError" not in err
+
+
+def test_bags_of_several_runs_draw_their_overlay_beside_the_run_folders_not_into_one(tmp_path, config):
+    """run_graph.py --compare's layout, OUT/<scheme>/bag: the overlay goes to OUT/figures, and no run's own
+    figures/ (whose single-run figures have the overlay's file names) is written over."""
+    for scheme in ("multi-amc", "amc"):
+        write_run(tmp_path / "fig5" / scheme / "bag", config, short_trajectories(config, scheme, steps=120))
+    (tmp_path / "fig5" / "amc" / "figures").mkdir()
+    done = script("analyze_bag.py", tmp_path / "fig5" / "multi-amc" / "bag", tmp_path / "fig5" / "amc" / "bag")
+    assert done.returncode == 0, done.stderr
+    assert len(list((tmp_path / "fig5" / "figures").glob("*.png"))) == 4
+    assert not any((tmp_path / "fig5" / "amc" / "figures").iterdir())
+    assert not (tmp_path / "fig5" / "multi-amc" / "figures").exists()
+    done = script("analyze_bag.py", tmp_path / "fig5" / "amc" / "bag")  # one run: its own figures/
+    assert done.returncode == 0 and len(list((tmp_path / "fig5" / "amc" / "figures").glob("*.png"))) == 4
+
+
+@pytest.mark.parametrize("args, said", [
+    (["--schemes", "amc,amc"], "--schemes amc,amc: a scheme named twice"),
+    (["--schemes", "pid"], "--schemes: unknown scheme(s) pid"),
+])
+def test_monte_carlo_bad_schemes_are_named(args, said):
+    done = script("monte_carlo.py", "--runs", "2", "--no-progress", *args)
+    assert done.returncode == 2 and said in done.stderr
+    no_traceback(done)

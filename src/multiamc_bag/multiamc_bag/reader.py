@@ -144,7 +144,10 @@ def bag_directory(path) -> Path:
     mcaps = [p for p in bag.glob("*.mcap") if p.is_file()]
     if not has_meta:
         if not mcaps:
-            raise BagError(f"{bag}: not a bag directory (no metadata.yaml, no .mcap file)")
+            inside = [p for p in sorted(bag.iterdir()) if p.is_dir() and (p / METADATA_FILE).is_file()]
+            hint = f"; a run folder? its bag is {inside[0]}" if len(inside) == 1 else \
+                f"; the bags in it: {', '.join(map(str, inside))}" if inside else ""
+            raise BagError(f"{bag}: not a bag directory (no metadata.yaml, no .mcap file){hint}")
         if all(p.stat().st_size == 0 for p in mcaps):
             raise BagError(f"{bag}: no metadata.yaml and an empty .mcap file: nothing was recorded")
         raise BagError(f"{bag}: no metadata.yaml: its recording was not closed (writer killed?); "

@@ -72,6 +72,14 @@ def test_a_directory_that_is_not_a_bag(tmp_path, content):
         recover(tmp_path)
 
 
+def test_a_run_folder_given_for_its_bag_is_named_with_the_bag(tmp_path, good_bag):
+    import shutil
+    shutil.copytree(good_bag, tmp_path / "bag")
+    with pytest.raises(BagError, match=rf"{tmp_path}: not a bag directory \(no metadata.yaml, no .mcap file\); "
+                                       rf"a run folder\? its bag is {tmp_path / 'bag'}"):
+        read_bag(tmp_path)
+
+
 def test_a_regular_file(tmp_path):
     (tmp_path / "f.txt").write_text("x")
     with pytest.raises(BagError, match=r"f\.txt: not a bag directory \(a file\)"):

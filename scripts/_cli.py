@@ -124,7 +124,7 @@ def parse_points(text: str, count: int, what: str) -> list:
     """θ* points from the command line, in the order of the config's parameters.
 
     For one parameter: comma-separated numbers, one point each (``0.05,0.1``).
-    For p ≥ 2: points separated by ``;``, components by ``,`` (``0.8,1.2;1.5,0.7``).
+    For p ≥ 2: points separated by ``;``, components by ``,`` (``0.6,0.3;1.5,0.7``).
     Returns floats (p = 1) or lists of p floats.
     """
     try:

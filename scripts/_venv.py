@@ -25,5 +25,6 @@ def use_project_python() -> None:
         os.execv(python, [str(python), *sys.argv])
     script = Path(sys.argv[0]).name
     print(f"error: {script} needs the project's virtualenv, which is not set up in {VENV}: run ./scripts/bootstrap "
-          f"(./scripts/demo and ./scripts/test do it too), then ./scripts/{script} again", file=sys.stderr)
+          f"and, for the scripts that start the node graph, ./scripts/build (./scripts/demo and ./scripts/test do "
+          f"both), then ./scripts/{script} again", file=sys.stderr)
     raise SystemExit(2)

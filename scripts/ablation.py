@@ -8,8 +8,8 @@ with and without the 1-sample delay, applies the selection criterion below
 (fixed in this file before any result was looked at), and writes a Markdown
 report (default results/ablation.md).
 
-    .venv/bin/python scripts/ablation.py            # ~2 minutes on 2 cores
-    .venv/bin/python scripts/ablation.py --runs 5 --seeds 0 --output /tmp/a.md   # quick look
+    .venv/bin/python scripts/ablation.py            # about 5.5 min on 2 cores (329 s for results/ablation.md)
+    .venv/bin/python scripts/ablation.py --runs 5 --seeds 0 --output /tmp/a.md   # quick look, about 2 min
 """
 from __future__ import annotations
 

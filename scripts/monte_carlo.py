@@ -147,7 +147,7 @@ def main(argv=None) -> int:
     parser.add_argument("--case", choices=("ideal", "noisy", "both"), default="both", help="default: both")
     parser.add_argument("--thetas", default=None,
                         help="θ* grid: comma-separated numbers for one parameter (0.05,0.1); for p >= 2 points "
-                             "separated by ';', components by ',' (\"0.8,1.2;1.5,0.7\"). Default: the file's "
+                             "separated by ';', components by ',' (\"0.6,0.3;1.5,0.7\"). Default: the file's "
                              "monte_carlo.thetas, else the paper's 0.05,0.1,0.2,0.3,0.5,1.0,2.0 (p = 1)")
     parser.add_argument("--runs", type=int, default=20, help="runs per θ* (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
@@ -174,6 +174,8 @@ def main(argv=None) -> int:
     bad = [s for s in schemes if s not in ("multi-amc", "amc", "appc")]
     if bad or not schemes:
         _cli.fail(f"--schemes: unknown scheme(s) {', '.join(bad) or '(none given)'}")
+    if len(set(schemes)) < len(schemes):
+        _cli.fail(f"--schemes {args.schemes}: a scheme named twice")
     config = _cli.load_config_or_exit(args.config, _cli.param_overrides(args.param))
     p, family = config.parameter_count, config.family
     if args.thetas is not None:

@@ -36,7 +36,7 @@ def scenario_parser(description: str) -> argparse.ArgumentParser:
     parser.add_argument("--scheme", choices=("multi-amc", "amc", "appc"), help="control scheme (default: the file's)")
     parser.add_argument("--theta", type=_theta_arg,
                         help="true parameter θ*: a number, or for p >= 2 comma-separated components in the order "
-                             "of the config's parameters, e.g. 0.8,1.2 (default: the file's)")
+                             "of the config's parameters, e.g. 0.6,0.3 (default: the file's)")
     parser.add_argument("--case", choices=("ideal", "noisy"), help="ideal, or input noise + 1-sample delay")
     parser.add_argument("--seed", type=int, help="seed of the initial state and the noise (default: the file's)")
     parser.add_argument("--duration", type=float, help="run length in seconds (default: the file's)")

@@ -102,6 +102,11 @@ def param_overrides(items) -> dict:
     return overrides
 
 
+def unit(name: str) -> str:
+    """' m' after a value for unit m; '' for no unit."""
+    return f" {name}" if name else ""
+
+
 def rms_label(steps: int, sample_time: float) -> str:
     """The RMS line's label: over the first 50 s, or over the whole run when it is shorter (column-padded)."""
     from multiamc_core.metrics import RMS_WINDOW_S

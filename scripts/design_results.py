@@ -191,7 +191,7 @@ def _transient(config, theta, out: str, plt) -> list[str]:
             axes[2].step(time, tr.sigma[0][:steps] + 1, where="post", label=f"{scheme}: σ")
         rms = float(np.sqrt(np.mean((tr.y[0] - tr.y_ref[0])[:int(round(50 / config.sample_time))] ** 2)))
         lines.append(f"| {scheme} | {np.max(np.abs(err)):.3f} | {np.max(np.abs(u)):.3f} | {rms:.3f} |")
-    axes[0].set_ylabel("y - y_m (m)")
+    axes[0].set_ylabel(f"y - y_m ({config.output_unit})" if config.output_unit else "y - y_m")
     axes[1].set_ylabel("u (N)")
     axes[2].set_ylabel("σ (1-based)")
     axes[2].set_xlabel("t (s)")

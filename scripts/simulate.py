@@ -75,7 +75,7 @@ def format_metrics(config, metrics: dict) -> str:
     if config.parameter_count > 1:
         lines.append(f"  parameters θ = ({', '.join(f'{n} in {u}' for n, u in zip(config.parameter_names, config.parameter_units))})")
     lines += [
-        f"  {_cli.rms_label(config.steps, config.sample_time)}: {show(metrics['rms'], ' m')}",
+        f"  {_cli.rms_label(config.steps, config.sample_time)}: {show(metrics['rms'], _cli.unit(config.output_unit))}",
         f"  convergence to final controller    : {show(metrics['convergence_s'], ' s')}",
         f"  switches of σ                      : {show(metrics['switches'])}",
         f"  final σ, θσ                        : {show(metrics.get('final_sigma'))}, {final}",

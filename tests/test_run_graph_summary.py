@@ -1,5 +1,6 @@
-"""summary.json's `error`: null only for a run that succeeded. A node that failed while the loop went on without
-it (real time) makes the run fail, and the summary says why, as the command's FAILED line does."""
+"""What a run's summary says: `error` null only for a run that succeeded (a node that failed while the loop went on
+without it, in real time, makes the run fail, and the summary says why, as the command's FAILED line does); the
+RMS in the plant's output unit."""
 from types import SimpleNamespace
 
 import numpy as np
@@ -28,3 +29,14 @@ def test_a_run_where_a_node_failed_has_the_failure_as_its_error():
 
 def test_a_run_that_succeeded_has_no_error():
     assert _summary([])["error"] is None
+
+
+def test_the_rms_line_carries_the_plants_output_unit_or_none():
+    from simulate import format_metrics
+    metrics = {"rms": 0.25, "convergence_s": 1.0, "switches": 1, "final_sigma": 2, "final_theta_sigma": 0.5,
+               "diverged": False}
+    for unit, shown in (("rad", ": 0.25 rad\n"), ("", ": 0.25\n"), ("m", ": 0.25 m\n")):
+        config = SimpleNamespace(scheme="amc", case="ideal", seed=0, steps=1000, sample_time=0.1,
+                                 parameter_count=1, theta=np.array([0.5]), parameter_units=("N/m",),
+                                 output_unit=unit)
+        assert shown in format_metrics(config, metrics) + "\n"

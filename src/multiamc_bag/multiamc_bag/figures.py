@@ -101,7 +101,8 @@ def _output(runs, title: str, path: Path, dpi: int) -> Path:
     ax.plot(runs[0].time, runs[0].y_ref, color="0.6", lw=1, label="reference $y_m$")
     for run in runs:
         ax.plot(run.time, run.y, STYLES.get(run.scheme, ":"), lw=1.2, label=_label(run, runs))
-    ax.set(xlabel="t (s)", ylabel="y (m)", title=f"Output response y(t), {title}")
+    unit = runs[0].output_unit
+    ax.set(xlabel="t (s)", ylabel=f"y ({unit})" if unit else "y", title=f"Output response y(t), {title}")
     ax.grid(alpha=0.3)
     ax.legend()
     return _save(fig, path, dpi)

@@ -41,7 +41,7 @@ class RecordedRun:
     steps : int
         K = 1 + the last step recorded on any loop topic.
     y, u, y_ref : ndarray (K,)
-        Output (m), input (N), reference y_m (m).
+        Output, input and reference y_m (for the two carts m, N, m; ``output_unit``).
     theta_sigma : ndarray (K, p)
         Selected estimate θσ, its p components (p = 1: the stiffness in N/m).
         p is the number of the scenario's ``parameters`` (or of its θ* list);
@@ -90,6 +90,11 @@ class RecordedRun:
     @property
     def scheme(self) -> str:
         return self.scenario.get("scheme", "")
+
+    @property
+    def output_unit(self) -> str:
+        """Unit of y as the scenario gives it ("" none); a bag from before the field is the two carts' (m)."""
+        return self.scenario.get("output_unit", "m")
 
     @property
     def parameter_count(self) -> int:
@@ -202,7 +207,7 @@ def validate_scenario(scenario, where: str) -> dict:
     for key in ("seed", "deadline_misses"):
         if scenario.get(key) is not None and not (isinstance(scenario[key], int) and not isinstance(scenario[key], bool)):
             bad(key, "must be a whole number")
-    for key in ("case", "mode"):
+    for key in ("case", "mode", "output_unit"):
         if scenario.get(key) is not None and not isinstance(scenario[key], str):
             bad(key, "must be a string")
     for key in ("restarts", "failures"):

@@ -22,7 +22,7 @@ def scenario(config, scheme: str, steps: int) -> dict:
     """As Graph.scenario() stores it: θ* a float for p = 1, a list for p ≥ 2; the parameters' names."""
     theta = run_theta(config)
     return {"scheme": scheme, "theta": theta if config.parameter_count == 1 else [float(v) for v in theta],
-            "parameters": list(config.parameter_names), "case": "ideal", "seed": 0, "steps": steps,
+            "parameters": list(config.parameter_names), "output_unit": config.output_unit, "case": "ideal", "seed": 0, "steps": steps,
             "mode": "lockstep", "config": config.source}
 
 

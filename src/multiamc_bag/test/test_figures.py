@@ -137,6 +137,17 @@ def test_units_when_the_scenario_has_them(bags_p2, tmp_path, drawn):
                                                                  "θσ,2 = k/(m1 m2) (1/(kg s²))"]
 
 
+@pytest.mark.parametrize("unit, label", [("rad", "y (rad)"), ("", "y"), (None, "y (m)")])
+def test_the_output_axis_carries_the_scenarios_output_unit(bags_p2, tmp_path, drawn, unit, label):
+    """A user's plant (affine_tf) gives y's unit or none; a bag from before the field is the two carts' (m)."""
+    run = read_bag(bags_p2["appc"])
+    scenario = {k: v for k, v in run.scenario.items() if k != "output_unit"}
+    if unit is not None:
+        scenario["output_unit"] = unit
+    plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="o")
+    assert drawn["o_output.png"].axes[0].get_ylabel() == label
+
+
 @pytest.mark.parametrize("n, names", [
     (8, ["x_beta_1-4.png", "x_beta_5-8.png"]),
     (9, ["x_beta_map.png"]),

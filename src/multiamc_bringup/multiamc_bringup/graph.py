@@ -336,6 +336,7 @@ class Graph:
         c = self.config
         return {"scheme": c.scheme, "theta": point_value(c.theta),
                 "parameters": list(c.parameter_names), "parameter_units": list(c.parameter_units),
+                "output_unit": c.output_unit,
                 "case": c.case, "seed": c.seed, "steps": c.steps,
                 "mode": self.mode, "config": c.source, "overrides": {k: str(v) for k, v in self.overrides.items()},
                 "plant": self.plant}

@@ -63,6 +63,7 @@ FIELD_DESCRIPTIONS = {
     "plant_model.omega.upper": "Ω's upper corner (one value per parameter)",
     "plant_model.parameters.names": "names of the unknown parameters θ_1..θ_p",
     "plant_model.parameters.units": "units of the unknown parameters",
+    "plant_model.output_unit": "unit of the output y, for reports and figures (optional; default none)",
     "plant_model.denominator.*": "a row of D0(z, θ) = D_0 + Σ θ_j D_j, descending powers of z",
     "plant_model.numerator.*": "a row of N0(z, θ) = N_0 + Σ θ_j N_j, descending powers of z",
     "subsets.lower": "lower ends of the subsets Ω_i, one per candidate",
@@ -203,6 +204,11 @@ class Config:
     @property
     def parameter_units(self) -> tuple[str, ...]:
         return self.family.units
+
+    @property
+    def output_unit(self) -> str:
+        """Unit of y ("" when the file gives none)."""
+        return self.family.output_unit
 
     def points(self, thetas) -> np.ndarray:
         """Parameter points of a batch as (B, p), from any array of B·p numbers in that order (for p = 1 a flat
@@ -710,8 +716,11 @@ def _read_affine_family(r: _Reader, g: str) -> AffinePlantFamily:
         r.fail(m + "omega", f"needs lower < upper in every coordinate, got {lower.tolist()} and {upper.tolist()}")
     dens = [pad_left(v, n + 1) for v in rows["denominator"]]
     nums = [pad_left(np.trim_zeros(v, "f"), n + 1) for v in rows["numerator"]]
+    output_unit = r.get(g, m + "output_unit", "")
+    if not isinstance(output_unit, str):
+        r.fail(m + "output_unit", f"must be a unit string (e.g. m, rad, V), got {output_unit!r}")
     return AffinePlantFamily(dens[0], np.array(dens[1:]), nums[0], np.array(nums[1:]), lower, upper,
-                             tuple(names), tuple(units))
+                             tuple(names), tuple(units), output_unit)
 
 
 def _check_family(r: _Reader, family: AffinePlantFamily, generic: bool) -> None:

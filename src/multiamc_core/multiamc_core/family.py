@@ -103,6 +103,8 @@ class AffinePlantFamily:
         The box Ω.
     names, units : tuple of str, length p
         Parameter names and units (for reports).
+    output_unit : str
+        Unit of the output y (for reports; "" when none is given).
     """
 
     den_base: np.ndarray
@@ -113,6 +115,7 @@ class AffinePlantFamily:
     upper: np.ndarray
     names: tuple[str, ...]
     units: tuple[str, ...]
+    output_unit: str = ""
 
     @property
     def order(self) -> int:
@@ -244,7 +247,7 @@ class TwoCart:
         d_unknown = 2 * (ts * ts) * multiply(multiply(np.array([1.0, 0.0]), z_minus_1), cart)
         n_unknown = np.array([(ts * ts) * (ts * ts), 0.0, 0.0, 0.0])
         return AffinePlantFamily(d_known, pad_left(d_unknown, 5)[None], np.zeros(5), pad_left(n_unknown, 5)[None],
-                                 np.array([self.omega[0]]), np.array([self.omega[1]]), ("k",), ("N/m",))
+                                 np.array([self.omega[0]]), np.array([self.omega[1]]), ("k",), ("N/m",), "m")
 
     def state_matrix(self, theta: float) -> np.ndarray:
         """Continuous-time A of the state [x1, v1, x2, v2] (free motion)."""
@@ -337,7 +340,7 @@ class TwoCartMass:
         n2 = ((ts * ts) * (ts * ts)) * np.array([0.0, 1.0, 0.0, 0.0, 0.0])
         return AffinePlantFamily(d0, np.stack([d1, np.zeros(5)]), np.zeros(5), np.stack([np.zeros(5), n2]),
                                  np.asarray(self.lower, dtype=float), np.asarray(self.upper, dtype=float),
-                                 self.names, self.units)
+                                 self.names, self.units, "m")
 
     def past_outputs(self, state, theta, count: int) -> np.ndarray:
         """y(-1..-count) of the free motion through ``state`` (B, 4) at t = 0, for the (k, m2) of θ* (B, 2).

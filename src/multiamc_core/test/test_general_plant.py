@@ -75,6 +75,19 @@ def test_affine_tf_file_gives_the_same_family_and_bank(mass):
     assert generic.parameter_names == ("a", "b") and generic.initial_state_range == 0.0
     # no physical model: the plant starts at rest
     assert np.all(make_plant(generic, theta, ["ideal"] * 2, [1, 2]).past_outputs == 0)
+    assert generic.output_unit == "" and mass.output_unit == "m"  # none given; the two carts' positions
+
+
+def test_affine_tf_output_unit_is_read_and_checked():
+    def with_unit(unit):
+        def edit(g, doc):
+            _as_affine_tf(g, doc)
+            g["plant_model"]["output_unit"] = unit
+        return edit
+    assert parse_config(_mutated(MASS, with_unit("rad")), "generic.yaml").output_unit == "rad"
+    with pytest.raises(ConfigError, match=r"plant_model.output_unit: must be a unit string \(e.g. m, rad, V\), "
+                                          r"got 3"):
+        parse_config(_mutated(MASS, with_unit(3)), "generic.yaml")
 
 
 # --- configuration errors ------------------------------------------------------------------------

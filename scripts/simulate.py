@@ -56,12 +56,13 @@ def scenario_overrides(args) -> dict:
     return overrides
 
 
-def format_metrics(config, metrics: dict) -> str:
+def format_metrics(config, metrics: dict, seed: str | None = None) -> str:
     """One-screen summary of a run's metrics.
 
     For p = 1 θ* carries its unit and θσ is one number; for p ≥ 2 both are
     tuples in the order of the config's parameters, named (with their units)
-    on a line of their own.
+    on a line of their own. ``seed``: what the header gives as the seed
+    (default the config's; a Monte Carlo run's: its base seed and run).
     """
     def show(value, unit=""):
         return "n/a" if value is None or value != value else f"{value:.4g}{unit}"
@@ -69,7 +70,8 @@ def format_metrics(config, metrics: dict) -> str:
     final = metrics.get("final_theta_sigma")
     final = "(" + ", ".join(show(v) for v in final) + ")" if isinstance(final, (list, tuple)) else show(final)
     lines = [
-        f"scheme {config.scheme}, θ* = {_theta(config)}, case {config.case}, seed {config.seed}, "
+        f"scheme {config.scheme}, θ* = {_theta(config)}, case {config.case}, "
+        f"seed {config.seed if seed is None else seed}, "
         f"{config.steps} steps of {config.sample_time:g} s",
     ]
     if config.parameter_count > 1:
@@ -180,7 +182,7 @@ def main(argv=None) -> int:
     m["final_sigma"] = None if last.sample.sigma is None else int(last.sample.sigma[0]) + 1
     if args.mc_run is not None:
         print(f"Monte Carlo run {args.mc_run} of the row θ* = {_theta(config)}, case {config.case}, base seed {config.seed}")
-    print(format_metrics(config, m))
+    print(format_metrics(config, m, None if args.mc_run is None else f"{config.seed}, run {args.mc_run}"))
     return 1 if m["diverged"] else 0
 
 

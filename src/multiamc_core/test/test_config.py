@@ -98,3 +98,9 @@ def test_a_point_of_p_components_in_a_one_parameter_file_is_named_as_such():
     with pytest.raises(ConfigError, match=r"scenario.theta: must be a finite number \(this file has one unknown "
                                           r"parameter\), got a list of 2: \[0.05, 0.1\]"):
         load_config(CONFIG, {"scenario.theta": [0.05, 0.1]})
+
+
+def test_a_file_without_a_plant_model_says_that_is_what_is_missing():
+    with pytest.raises(ConfigError, match=r"x.yaml: plant_model: missing: the plant family \(plant_model.model: "
+                                          r"two_cart, two_cart_mass, affine_tf"):
+        parse_config("/**:\n  ros__parameters:\n    sample_time: 0.1\n", "x.yaml")

@@ -648,7 +648,7 @@ def _supervisor_fields(r: _Reader, family: AffinePlantFamily, n: int, lower, upp
 
 def _read_plant_model(r: _Reader, g: str, ts: float):
     """The plant model: the physical two carts (p = 1 or 2) or a generic θ-affine transfer function."""
-    if r.get(g, "plant_model", None) is None:
+    if r.sections.get(g, {}).get("plant_model") is None:  # (not r.get: that would mark all of it used)
         r.fail("plant_model", f"missing: the plant family (plant_model.model: {', '.join(PLANT_MODELS)} and its "
                               f"fields; docs/general_plant.md §2)")
     model = r.choice(g, "plant_model.model", PLANT_MODELS, "two_cart")

@@ -69,11 +69,14 @@ def main(argv=None) -> int:
     done.set()
     rep = result.plant_report
     lat = rep["latency_ms"]
+    from multiamc_graph.scheduling import describe
+    scheduling = {name: r["scheduling"] for name, r in result.node_reports.items() if r.get("scheduling")}
     lines = ["# Soak", "", f"Command: `{' '.join(shlex.quote(a) for a in ['scripts/soak.py'] + sys.argv[1:])}`  ",
              f"Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}  ", f"Machine: {machine()}", "",
              f"Real-time run of {rep['steps']} steps at Ts = {config.sample_time:g} s with recording: "
              f"**{rep['deadline_misses']} deadline misses**, y→u latency p50 / p99 / max = "
-             f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms; node failures: {result.failures or 'none'}.", "",
+             f"{lat['p50']:.2f} / {lat['p99']:.2f} / {lat['max']:.2f} ms; node failures: {result.failures or 'none'}; "
+             f"the nodes' scheduling: {describe(scheduling) if scheduling else 'not reported'}.", "",
              "| process | RSS after 1 min (MB) | RSS at the end (MB) | growth (MB) |", "|---|---|---|---|"]
     for name, points in samples.items():
         after_minute = next((mb for t, mb in points if t >= 60), points[0][1])

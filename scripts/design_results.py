@@ -149,6 +149,10 @@ def main(argv=None) -> int:
         _cli.fail(f"{config.source} names no monte_carlo.thetas")
     from multiamc_core.family import point_value
     p = config.parameter_count
+    if args.tradeoff and p != 1:
+        _cli.fail(f"--tradeoff: the pole trade-off is for a one-parameter file; {args.config} has p = {p}")
+    if args.long <= 0 and not factors and not args.tradeoff and not args.transient:
+        _cli.fail("nothing to do: --long 0, no --factors, no --tradeoff and no --transient")
     thetas = [point_value(theta) for theta in config.monte_carlo_thetas]  # as the tables show them
     md = Path(f"{args.out}.md")
     _cli.require_output_file(md, "--out")
@@ -220,7 +224,8 @@ def _tradeoff(args, poles, plt) -> list[str]:
                                    f"{args.margin:g}", "--pole", f"{pole:g}", "--candidates-max", "40", "--out", str(out)],
                                   capture_output=True, text=True)
             if done.returncode != 0:
-                lines.append(f"| {pole:g} | (no design: {done.stderr.strip().splitlines()[-1]}) |")
+                reason = done.stderr.strip().splitlines()[-1].replace("|", "\\|")  # a table cell
+                lines.append(f"| {pole:g} | (no design: {reason}) |")
                 continue
             config = load_config(out)
             thetas = config.monte_carlo_thetas[:, 0].tolist()

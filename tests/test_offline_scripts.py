@@ -357,3 +357,16 @@ def test_monte_carlo_bad_schemes_are_named(args, said):
     done = script("monte_carlo.py", "--runs", "2", "--no-progress", *args)
     assert done.returncode == 2 and said in done.stderr
     no_traceback(done)
+
+
+@pytest.mark.parametrize("args, said", [
+    (["config/two_cart_mass.yaml", "--tradeoff", "0.7,0.8"],
+     "--tradeoff: the pole trade-off is for a one-parameter file; config/two_cart_mass.yaml has p = 2"),
+    (["config/two_cart_designed.yaml", "--long", "0", "--factors", ""],
+     "nothing to do: --long 0, no --factors, no --tradeoff and no --transient"),
+])
+def test_design_results_refuses_what_it_cannot_do_before_it_writes(tmp_path, args, said):
+    done = script("design_results.py", *args, "--out", tmp_path / "r")
+    assert done.returncode == 2 and said in done.stderr
+    no_traceback(done)
+    assert not list(tmp_path.iterdir())

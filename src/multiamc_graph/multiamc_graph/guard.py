@@ -25,8 +25,10 @@ class InputGuard:
         self._burst: dict[str, int] = {}
         self._log = log
 
-    def accept(self, topic: str, step: int, value, length: int | None = None) -> bool:
-        """True if ``value`` (a float, or a sequence of ``length`` floats) is usable."""
+    def accept(self, topic: str, step: int, value, length: int | None = None,
+               instead: str = "using the last good value") -> bool:
+        """True if ``value`` (a float, or a sequence of ``length`` floats) is usable; ``instead``: what the node
+        does with a rejected one (for the log line)."""
         values = [value] if length is None else list(value)
         reason = None
         if length is not None and len(values) != length:
@@ -40,6 +42,6 @@ class InputGuard:
             return True
         self.rejected[topic] += 1
         if topic not in self._burst:
-            self._log(f"rejected {topic} at step {step}: {reason}; using the last good value")
+            self._log(f"rejected {topic} at step {step}: {reason}; {instead}")
         self._burst[topic] = self._burst.get(topic, 0) + 1
         return False

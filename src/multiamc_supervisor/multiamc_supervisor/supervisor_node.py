@@ -49,7 +49,8 @@ class SupervisorNode(GraphNode):
         self.inputs: dict[int, float] = {}  # step -> u(k)
         self.step = None if self.resuming else 0  # the next step to run
         self.history = None  # the filters' history, once known
-        self.warm_up = False  # no y_history publisher: steps 0..n hold the initial estimates
+        self.warm_up = False  # no (usable) y_history: steps 0..n hold the initial estimates
+        self.history_refused = False  # the y_history that came was unusable
         self.ready = False
         self.later = None  # real time: (k, output, θσ) whose diagnostics (and θσ beside β) wait for u(k)
         self.published = False  # this process has published a step
@@ -59,16 +60,24 @@ class SupervisorNode(GraphNode):
         self.subscription("u", self._on_u)
         self.when_matched(self.expected_subscribers(pubs), self._on_matched)
 
+    def _warm_up_note(self) -> str:
+        """What the node does without a usable y_history (for its log)."""
+        return f"steps 0..{self.order} hold the initial estimates and their y and u become the filters' history"
+
     def _on_matched(self) -> None:
         self.ready = True
         self._run_ready_steps()
 
     def _on_history(self, msg, info) -> None:
         past = tuple(msg.data)
-        if self.history is None and self.guard.accept("y_history", 0, past, self.order):
+        if self.history is not None or self.history_refused:
+            return
+        if self.guard.accept("y_history", 0, past, self.order, instead=self._warm_up_note()):
             self.supervisor.reset(past)
             self.history = past
-            self._run_ready_steps()
+        else:
+            self.history_refused = True
+        self._run_ready_steps()
 
     def _on_y(self, msg, info) -> None:
         self._publish_later()
@@ -144,10 +153,10 @@ class SupervisorNode(GraphNode):
         if not self.ready or self.step is None:
             return
         if (self.history is None and not self.resuming and not self.warm_up and self.step in self.outputs
-                and self.count_publishers("y_history") == 0):
+                and (self.history_refused or self.count_publishers("y_history") == 0)):
             self.warm_up = True
-            self.get_logger().info(f"no y_history publisher: steps 0..{self.order} hold the initial estimates "
-                                   f"and their y and u become the filters' history")
+            if not self.history_refused:  # a refused one has said so
+                self.get_logger().info(f"no y_history publisher: {self._warm_up_note()}")
         if self.warm_up and self.history is None:
             self._warm_up_steps()
         if self.resuming and self.history is None:

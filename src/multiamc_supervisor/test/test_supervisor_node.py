@@ -130,6 +130,28 @@ def test_in_real_time_the_diagnostics_of_a_step_wait_for_its_u_and_its_beta_does
     np.testing.assert_allclose(np.array(peers.got["beta"]), ref.beta[0][:3], rtol=0, atol=1e-9)
 
 
+def test_a_y_history_of_the_wrong_length_is_refused_and_the_run_goes_on_as_without_one(ros):
+    """A plant's y_history with 2 values for a 4th-order model: refused (counted, logged) and the supervisor warms
+    up as with no y_history at all: β(0..n) from the initial estimates, then the filters' history from the
+    signals; it never waits for a good one."""
+    ros("scenario.duration:=2.0")
+    config = load_config(CONFIG, {"scenario.duration": 2.0})
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    peers = Peers()
+    supervisor = SupervisorNode()
+    nodes = [supervisor, *peers.nodes]
+    assert spin_until(nodes, lambda: _matched(peers, supervisor))
+    peers.history.publish(Float64MultiArray(data=[0.0, 0.0]))
+    assert spin_until(nodes, lambda: supervisor.history_refused)
+    for k in range(20):
+        peers.y.publish(Float64(data=float(ref.y[0][k])))
+        peers.u.publish(Float64(data=float(ref.u[0][k])))
+    assert spin_until(nodes, lambda: supervisor.done and len(peers.got["beta"]) == 20)
+    assert supervisor.outcome is None and supervisor.warm_up and supervisor.history is not None
+    assert supervisor.report()["rejected"] == {"y_history": 1}
+    np.testing.assert_array_equal(np.array(peers.got["diagnostics"])[:, 0], np.arange(20))
+
+
 def test_a_restarted_supervisor_resumes_when_its_first_u_is_of_a_later_step_than_its_first_y(ros):
     """Its y and u subscriptions match at different moments: here it gets y from step 2 on, u from step 3 on."""
     from multiamc_core.schemes import build_supervisor

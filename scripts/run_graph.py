@@ -131,6 +131,10 @@ def print_summary(config, summary: dict, out: Path) -> None:
                   f"{external['late_y']} late" if interval.get("p50") is not None and external["late_y"] is not None
                   else "")
         print(f"  plant                              : external, {external['node']}{timing}")
+        ts_ms = config.sample_time * 1e3
+        if external["late_y"] is not None and interval.get("p50") and abs(interval["p50"] - ts_ms) > 0.2 * ts_ms:
+            print(f"  warning: the plant's y came every {interval['p50']:.1f} ms (p50), not every Ts = {ts_ms:g} ms: "
+                  f"its sample time and the scenario's disagree")
         answer = external.get("y_to_u_ms") or {}
         if answer.get("p50") is not None:
             print(f"  y(k)→u(k) seen by the recorder     : {answer['p50']:.2f} / {answer['p99']:.2f} / "

@@ -20,7 +20,8 @@ import pytest
 
 from domains import ROOT, next_domain_id
 
-# The stand-in: argv = namespace theta Ts steps model history stop_after mode subscribers; prints JSON at the end.
+# The stand-in: argv = namespace theta Ts steps model history stop_after mode subscribers breaks; prints JSON at the
+# end. breaks: comma-separated contract breaches, "no-u" (no subscription of u), "no-clock" (lock-step without one).
 STAND_IN = r'''
 import json, sys, time
 import numpy as np
@@ -31,7 +32,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
-namespace, theta, ts, steps, model, history, stop_after, mode, subscribers = sys.argv[1:10]
+namespace, theta, ts, steps, model, history, stop_after, mode, subscribers, breaks = sys.argv[1:11]
+breaks = set(breaks.split(","))
 theta, ts, steps, stop_after, subscribers = float(theta), float(ts), int(steps), int(stop_after), int(subscribers)
 REST = 0.2  # both carts at rest 0.2 m from the origin, the spring relaxed: y(-1..-4) = 0.2, u = 0
 
@@ -55,9 +57,10 @@ qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=Reliab
                  durability=DurabilityPolicy.VOLATILE)
 pub_y = node.create_publisher(Float64, "y", qos)
 pub_history = node.create_publisher(Float64MultiArray, "y_history", qos) if history == "yes" else None
-pub_clock = node.create_publisher(Clock, "clock", qos) if mode == "lockstep" else None  # <namespace>/clock
-received = []
-node.create_subscription(Float64, "u", lambda msg: received.append(msg.data), qos)
+pub_clock = node.create_publisher(Clock, "clock", qos) if mode == "lockstep" and "no-clock" not in breaks else None
+received = []  # pub_clock: <namespace>/clock
+if "no-u" not in breaks:
+    node.create_subscription(Float64, "u", lambda msg: received.append(msg.data), qos)
 executor = SingleThreadedExecutor()
 executor.add_node(node)
 
@@ -74,13 +77,14 @@ if pub_history:
     pub_history.publish(Float64MultiArray(data=past_y))
 start, misses, u = time.monotonic(), 0, 0.0
 for k in range(min(steps, stop_after)):
-    if pub_clock:  # lock-step: wait for u(k-1), the k-th u
+    if mode == "lockstep":  # wait for u(k-1), the k-th u
         while len(received) < k:
             executor.spin_once(timeout_sec=0.1)
         u = received[k - 1] if k else u
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(round(k * ts * 1e9), 10**9)
-        pub_clock.publish(clock)
+        if pub_clock:
+            clock = Clock()
+            clock.clock.sec, clock.clock.nanosec = divmod(round(k * ts * 1e9), 10**9)
+            pub_clock.publish(clock)
     else:  # real time: apply the newest input at the tick; hold the last one if u(k-1) has not come
         spin_until(start + k * ts)
         if len(received) >= k:
@@ -108,9 +112,9 @@ def _env(domain: int) -> dict:
 
 def stand_in(domain: int, namespace: str, theta: float, duration: float, model: str = "euler",
              history: bool = False, stop_after: int = 10**9, mode: str = "realtime",
-             subscribers: int = 3) -> subprocess.Popen:
+             subscribers: int = 3, breaks: str = "") -> subprocess.Popen:
     args = [sys.executable, "-c", STAND_IN, namespace, str(theta), str(DT), str(round(duration / DT)), model,
-            "yes" if history else "no", str(stop_after), mode, str(subscribers)]
+            "yes" if history else "no", str(stop_after), mode, str(subscribers), breaks]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(domain))
 
 
@@ -219,6 +223,31 @@ def test_a_plant_that_starts_before_the_controller_has_matched_is_told_the_loop_
         assert (error[0].startswith("error: the loop does not close: y has come up to step")
                 or error[0].startswith("error: the plant published /hasty/y before the loop's subscribers had "
                                        "matched")), err
+
+
+def test_a_plant_that_does_not_subscribe_u_is_told_so(workspace, tmp_path):
+    domain, ns = next_domain_id(), "/deaf"
+    plant = stand_in(domain, ns, theta=0.5, duration=10.0, breaks="no-u")
+    code, out, err = finish(run_graph(domain, ns, tmp_path / "run", 10.0), timeout=90)
+    finish(plant, timeout=30)
+    assert code == 1
+    error = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(error) == 1 and "no u at all" in error[0], err
+    assert f"the plant does not subscribe {ns}/u" in error[0], err
+
+
+def test_a_lock_step_plant_without_a_clock_is_told_so_early(workspace, tmp_path):
+    domain, ns = next_domain_id(), "/noclk"
+    plant = stand_in(domain, ns, theta=0.5, duration=30.0, mode="lockstep", breaks="no-clock")
+    try:
+        started = time.monotonic()
+        code, out, err = finish(run_graph(domain, ns, tmp_path / "run", 30.0, "--mode", "lockstep"), timeout=90)
+    finally:
+        plant.kill()
+        plant.wait(timeout=30)
+    assert code == 1 and time.monotonic() - started < 30, err[-2000:]
+    error = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(error) == 1 and f"lock-step: the plant publishes no clock on {ns}/clock" in error[0], err
 
 
 # A plant that gets the QoS wrong: y best-effort, which the graph's reliable readers do not match.

@@ -40,3 +40,16 @@ def test_the_rms_line_carries_the_plants_output_unit_or_none():
                                  parameter_count=1, theta=np.array([0.5]), parameter_units=("N/m",),
                                  output_unit=unit)
         assert shown in format_metrics(config, metrics) + "\n"
+
+
+def test_an_external_plant_sampling_at_another_rate_than_ts_is_warned_about(capsys, tmp_path):
+    config = SimpleNamespace(scheme="amc", case="ideal", seed=0, steps=100, sample_time=0.1, parameter_count=1,
+                             theta=np.array([0.5]), parameter_units=("N/m",), output_unit="m")
+    metrics = {"rms": 0.25, "convergence_s": 1.0, "switches": 1, "final_sigma": 2, "final_theta_sigma": 0.5,
+               "diverged": False}
+    for p50, warned in ((50.0, True), (100.3, False), (130.0, True)):
+        summary = dict(metrics, bag="b", external_plant={"node": "/multiamc/rig", "late_y": 0, "y_to_u_ms": {},
+                                                          "y_interval_ms": {"p50": p50, "max": p50 + 1}})
+        run_graph.print_summary(config, summary, tmp_path)
+        out = capsys.readouterr().out
+        assert (f"warning: the plant's y came every {p50:.1f} ms (p50), not every Ts = 100 ms" in out) == warned

@@ -52,6 +52,11 @@ LOCKSTEP_SILENCE_S = 10.0  # ... a lock-step one silent this long (the own plant
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # the graph API's name for a node not discovered yet
 
 
+#: Lock-step, external plant: the steps of y after which a plant that has sent no clock is told so (its clock goes
+#: with each y, so by then its first sample has long come).
+CLOCK_STEPS = 20
+
+
 class GraphError(RuntimeError):
     """The graph could not be started or a node failed."""
 
@@ -633,11 +638,29 @@ class Graph:
         if steps < self.config.steps and now - recording.last_at["y"] > silence:
             raise GraphError(f"the plant stopped: no y for {silence:g} s after step {steps - 1} "
                              f"({steps} of {self.config.steps} steps)")
+        if self.mode == "lockstep" and steps >= min(CLOCK_STEPS, self.config.steps) and not recording.count("/clock"):
+            raise GraphError(f"{self._no_clock()}, and y has come up to step {steps - 1}")
         answered = recording.count("u")
         if answered < steps and now - recording.last_at.get("u", recording.first_y_at) > silence:
-            raise GraphError(f"the loop does not close: y has come up to step {steps - 1}, u only up to step "
-                             f"{answered - 1} and none for {silence:g} s (a plant that published y before the "
-                             f"controller had matched is taken for a stranger; logs/controller.log)")
+            got = f"u only up to step {answered - 1}" if answered else "no u at all"
+            raise GraphError(f"the loop does not close: y has come up to step {steps - 1}, {got}, and none for "
+                             f"{silence:g} s ({self._why_no_u()}; logs/controller.log)")
+
+    def _no_clock(self) -> str:
+        return (f"lock-step: the plant publishes no clock on {self._topic('clock')} (the contract: "
+                f"rosgraph_msgs/msg/Clock = k·Ts with each y(k); docs/graph.md, the plant contract)")
+
+    def _plant_subscribes_u(self) -> bool:
+        """Whether a node outside the graph (the plant) subscribes u."""
+        return any(i.node_name not in ("supervisor", "recorder")
+                   for i in self.recorder.get_subscriptions_info_by_topic(self._topic("u")))
+
+    def _why_no_u(self) -> str:
+        """The likeliest reason the controller's u does not come, for an external plant."""
+        if not self._plant_subscribes_u():
+            return (f"the plant does not subscribe {self._topic('u')}: the controller sends its first u only once "
+                    f"u has matched the plant")
+        return "a plant that published y before the controller had matched is taken for a stranger"
 
     def _plant_diagnosis(self) -> str:
         """What is wrong with the plant side of the graph, from the graph API."""
@@ -653,8 +676,7 @@ class Graph:
             if info.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
                 return f"{name} publishes {y} best-effort; the loop needs reliable"
         names = ", ".join(node_names(publishers))
-        if not [i for i in self.recorder.get_subscriptions_info_by_topic(u)
-                if i.node_name not in ("supervisor", "recorder")]:
+        if not self._plant_subscribes_u():
             return f"{names} publishes {y}, but no plant subscribes {u}"
         return f"{names} publishes {y} but sent no sample (it waits for more subscribers, or for something else?)"
 
@@ -696,7 +718,10 @@ class Graph:
             self._spin(executor, 0.02)
         short = {t: recording.count(t) for t in topics if recording.count(t) < steps}
         if short and not (self.failures or self.restarts):
-            raise GraphError(f"recording incomplete after the run: {short} of {steps} steps")
+            if self.plant == "external" and short.get("/clock") == 0:
+                raise GraphError(self._no_clock())
+            counts = ", ".join(f"{t} {n}" for t, n in short.items())
+            raise GraphError(f"recording incomplete after the run: of {steps} steps the bag holds {counts}")
 
     def _wait_for_exit(self, executor) -> None:
         """The supervisor and controller end by themselves after the last step; give them a moment."""

@@ -481,6 +481,18 @@ def split_parameters(parameters: Mapping[str, Any], node: str) -> dict[str, dict
     return sections
 
 
+def _unknown_field(name: str, section: str, node: str | None) -> str:
+    """Why ``name`` (found in ``section``) is not read: a field of another node's section, or none at all. A
+    node's own parameters come flat (:func:`split_parameters`), so there the section is '/**' or the node's."""
+    owner = next((n for n, fields in NODE_FIELDS.items() if name.split(".")[0] in fields), None)
+    if owner is not None and owner != node and node is not None:
+        return (f"a field of the {owner}'s section ('/**/{owner}'), which the {node} does not read: give it to the "
+                f"{owner} only")
+    if node is not None and section == SHARED:
+        return f"unknown field (in section '/**' or '/**/{node}')"
+    return f"unknown field in section '{section}'"
+
+
 def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[str, Any] | None = None,
                    node: str | None = None) -> Config:
     """Validate parsed sections (section name -> nested fields).
@@ -592,7 +604,7 @@ def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[st
     extra = r.unused()
     if extra:
         section, name = extra[0].split(": ", 1)
-        r.fail(name, f"unknown field in section '{section}'")
+        r.fail(name, _unknown_field(name, section, node))
 
     return Config(
         source=source, sample_time=ts, plant=plant, lower=lower, upper=upper, bank=bank, bank_design=design,

@@ -310,3 +310,15 @@ def test_a_bad_process_parameter_exits_2_naming_it(given, said):
     assert out.returncode == 2, out.stderr
     assert said in out.stdout + out.stderr
     assert "Traceback" not in out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("given, said", [
+    ("estimator.gain:=0.3", "estimator.gain: a field of the supervisor's section ('/**/supervisor'), which the "
+                            "plant does not read: give it to the supervisor only"),
+    ("bogus_field:=1", "bogus_field: unknown field (in section '/**' or '/**/plant')"),
+])
+def test_a_field_the_node_does_not_read_is_named_with_where_it_belongs(given, said):
+    out = _node_process(given)
+    assert out.returncode == 2, out.stderr
+    assert said in out.stdout + out.stderr
+    assert "Traceback" not in out.stdout + out.stderr

@@ -90,6 +90,8 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
         summary.update(failures=list(graph.failures) + ([error] if error else []), restarts=list(graph.restarts),
                        rejected={name: rep.get("rejected", {}) for name, rep in graph.reports.items()},
                        foreign=foreign_counts(graph.reports, recording))
+        if graph.plant == "external":  # who the plant was, as far as the run saw it
+            summary["external_plant"] = {"node": graph.plant_node}
     else:
         summary.update(startup_s=result.startup_s, wall_s=result.wall_s, exit_codes=result.exit_codes,
                        rejected={name: rep.get("rejected", {}) for name, rep in result.node_reports.items()},

@@ -202,7 +202,8 @@ def test_stand_in_plant_that_stops_mid_run_ends_the_run_with_a_clear_error(works
     from multiamc_bag import read_bag
     run = read_bag(tmp_path / "run" / "bag", complete=False)  # closed and readable
     assert run.sample_steps["y"].size == 50 and run.scenario["plant"] == "external"
-    assert json.loads((tmp_path / "run" / "summary.json").read_text())["steps_completed"] == 50
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["steps_completed"] == 50 and summary["external_plant"] == {"node": f"{ns}/cart_rig"}
 
 
 def test_a_plant_that_starts_before_the_controller_has_matched_is_told_the_loop_does_not_close(workspace, tmp_path):

@@ -38,7 +38,7 @@ PROCESS_PARAMETERS = {
     "discovery_wait": (DISCOVERY_S, "seconds after its start before the plant looks for strangers on the "
                                     "graph's topics, so that peers already running are discovered (0: an "
                                     "orchestrator has looked)"),
-    "command_wait": (0.5, "real-time controller: fraction of Ts to wait for β(k) after y(k), then hold the last β"),
+    "command_wait": (0.5, "real-time controller: fraction of Ts (0 < it < 1) to wait for β(k) after y(k), then hold the last β"),
     "rt_priority": (50, "real-time mode: SCHED_FIFO priority (1-99) of every thread of the node where the system "
                         "permits it (root, or `ulimit -r` at least this), else normal scheduling and a warning; "
                         "0: normal scheduling. Lock-step ignores it"),
@@ -98,6 +98,9 @@ def process_parameters(node, given: dict) -> dict:
     for name in ("match_timeout", "step_timeout", "command_wait"):
         if not values[name] > 0:
             raise UsageError(f"parameter {name}: must be > 0, got {values[name]!r}")
+    if not values["command_wait"] < 1:
+        raise UsageError(f"parameter command_wait: must be a fraction of Ts below 1 (the controller's u(k) is due "
+                         f"before the plant's next sample), got {values['command_wait']!r}")
     for name in ("settle_time", "discovery_wait"):
         if not values[name] >= 0:
             raise UsageError(f"parameter {name}: must be >= 0, got {values[name]!r}")

@@ -303,6 +303,8 @@ def test_a_bad_scenario_parameter_exits_2_naming_the_field():
 @pytest.mark.parametrize("given, said", [("step_timeout:=-1.0", "parameter step_timeout: must be > 0"),
                                          ("discovery_wait:=-0.5", "parameter discovery_wait: must be >= 0"),
                                          ("executor:=threads", "parameter executor: must be one of events, single"),
+                                         ("command_wait:=1.5", "parameter command_wait: must be a fraction of "
+                                                               "Ts below 1"),
                                          ("rt_priority:=100", "parameter rt_priority: must be 0 (normal scheduling) "
                                                               "or a SCHED_FIFO priority 1-99, got 100")])
 def test_a_bad_process_parameter_exits_2_naming_it(given, said):

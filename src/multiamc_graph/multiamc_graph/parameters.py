@@ -38,7 +38,8 @@ PROCESS_PARAMETERS = {
     "discovery_wait": (DISCOVERY_S, "seconds after its start before the plant looks for strangers on the "
                                     "graph's topics, so that peers already running are discovered (0: an "
                                     "orchestrator has looked)"),
-    "command_wait": (0.5, "real-time controller: fraction of Ts (0 < it < 1) to wait for β(k) after y(k), then hold the last β"),
+    "command_wait": (0.5, "real-time controller: fraction of Ts (0 < it < 1) to wait for β(k) after y(k), then "
+                          "hold the last β"),
     "rt_priority": (50, "real-time mode: SCHED_FIFO priority (1-99) of every thread of the node where the system "
                         "permits it (root, or `ulimit -r` at least this), else normal scheduling and a warning; "
                         "0: normal scheduling. Lock-step ignores it"),

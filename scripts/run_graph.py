@@ -171,7 +171,8 @@ def run_one(config, overrides, args, out: Path, interrupts, live=None) -> dict:
     try:
         priority = {} if args.rt_priority is None else {"*": {"rt_priority": args.rt_priority}}
         graph = Graph(config, overrides, args.mode, args.namespace, out, INSTALL, args.domain_id,
-                      node_parameters=priority, interrupts=interrupts, plant=args.plant, plant_timeout=args.plant_timeout, live=live)
+                      node_parameters=priority, interrupts=interrupts, plant=args.plant,
+                      plant_timeout=args.plant_timeout, live=live)
     except GraphError as exc:
         _cli.fail(str(exc), code=1)
 

@@ -82,9 +82,10 @@ def run_at_fifo(priority: int) -> Scheduling:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
             except ProcessLookupError:
                 pass
+        now = "unlimited" if limit is None else limit
         return Scheduling(priority, False, f"SCHED_FIFO {priority} not permitted: it needs CAP_SYS_NICE or an "
-                                           f"RLIMIT_RTPRIO of at least {priority} (`ulimit -r`, now "
-                                           f"{'unlimited' if limit is None else limit}; rtprio in /etc/security/limits.conf)")
+                                           f"RLIMIT_RTPRIO of at least {priority} (`ulimit -r`, now {now}; rtprio "
+                                           f"in /etc/security/limits.conf)")
     return Scheduling(priority, True)
 
 

@@ -89,6 +89,7 @@ def summary(run, metrics: dict, held) -> str:
     s = run.scenario
     ts = run.sample_time
     rms = _cli.rms_label(held.expected_steps, ts)
+    y_unit = _cli.unit(run.output_unit)
     if isinstance(s.get("theta"), list) or run.parameter_count > 1:
         theta = show_theta(s.get("theta"), "{}", unit="")
     else:  # p = 1 as before θ ∈ R^p
@@ -104,7 +105,7 @@ def summary(run, metrics: dict, held) -> str:
         lines.append(f"  parameters θ = ({', '.join(names if units is None else (f'{n} in {u}' for n, u in zip(names, units)))})")
     if metrics["complete"]:
         lines += [
-            f"  {rms}: {show(metrics['rms'], unit=_cli.unit(run.output_unit))}",
+            f"  {rms}: {show(metrics['rms'], unit=y_unit)}",
             f"  convergence to final controller    : {show(metrics['convergence_s'], unit=' s')}",
             f"  switches of σ                      : {show(metrics['switches'], '{}')}",
             f"  final σ, θσ                        : {show(metrics['final_sigma'], '{}')}, "
@@ -123,13 +124,13 @@ def summary(run, metrics: dict, held) -> str:
             "  each metric below is computed only if the bag holds every step it needs; n/a otherwise",
         ]
         if metrics["rms"] is not None:
-            lines.append(f"  {rms}: {show(metrics['rms'], unit=_cli.unit(run.output_unit))} "
+            lines.append(f"  {rms}: {show(metrics['rms'], unit=y_unit)} "
                          "(y and y_m held for all of it)")
         else:
             held_rms = metrics["rms_held_s"]
             lines.append(f"  {rms}: n/a (y and y_m held for only {held_rms:g} s of it)")
             if held_rms > 0:
-                lines.append(f"  RMS of y - y_m over the {held_rms:g} s held   : {show(metrics['rms_held'], unit=_cli.unit(run.output_unit))}")
+                lines.append(f"  RMS of y - y_m over the {held_rms:g} s held   : {show(metrics['rms_held'], unit=y_unit)}")
         needs_end = "n/a (needs the diagnostics to the end of the run)"
         convergence = show(metrics["convergence_s"], unit=" s")
         if metrics["convergence_s"] is None and s.get("scheme") != "appc":

@@ -94,8 +94,8 @@ def _steal_ms() -> float | None:
 
 
 def _scheduling(result) -> str:
-    from multiamc_graph.scheduling import describe
-    return describe({name: r["scheduling"] for name, r in result.node_reports.items() if r.get("scheduling")})
+    from multiamc_graph.scheduling import describe, of_reports
+    return describe(of_reports(result.node_reports))
 
 
 def bench_busy(config_path, seconds: float, pairs: int) -> list[str]:

@@ -36,6 +36,7 @@ from pathlib import Path
 import _cli
 from multiamc_bag.signals import Interrupted
 from multiamc_core.family import point_value
+from multiamc_graph.scheduling import describe, of_reports, valid_priority
 from simulate import format_metrics, scenario_overrides, scenario_parser
 
 INSTALL = _cli.ROOT / "ros2_ws" / "install"
@@ -74,8 +75,7 @@ def summary_of(config, graph, result, metrics: dict | None, error: str | None = 
         "deadline_misses": report.get("deadline_misses"), "latency_ms": report.get("latency_ms"),
         "path_latency_ms": report.get("path_latency_ms"),
         "steps_per_s": report.get("steps_per_s"), "plant": graph.plant, "node_start": graph.start_methods(),
-        "scheduling": {name: graph.reports[name]["scheduling"] for name in graph.nodes
-                       if graph.reports.get(name, {}).get("scheduling")},
+        "scheduling": of_reports(graph.reports),
     }
     for key in ("rms", "convergence_s", "switches", "final_sigma", "final_theta_sigma", "diverged"):
         summary[key] = None if metrics is None else metrics.get(key)
@@ -150,7 +150,6 @@ def print_summary(config, summary: dict, out: Path) -> None:
         print(f"    of it y(k) sent → u(k) sent      : {path['p50']:.2f} / {path['p99']:.2f} / {path['max']:.2f} ms "
               f"(y → supervisor → β → controller)")
     if summary.get("mode") == "realtime" and summary.get("scheduling"):
-        from multiamc_graph.scheduling import describe
         print(f"  scheduling                         : {describe(summary['scheduling'])}")
     if summary.get("startup_s") is not None:
         print(f"  start-up to first step, wall time  : {summary['startup_s']:.2f} s, {summary['wall_s']:.2f} s")
@@ -261,7 +260,7 @@ def check_arguments(args) -> None:
     if args.rt_priority is not None and args.mode != "realtime":
         _cli.fail(f"--rt-priority {args.rt_priority}: real-time scheduling is for --mode realtime (lock-step "
                   f"has no deadlines)")
-    if args.rt_priority is not None and not 0 <= args.rt_priority <= 99:
+    if args.rt_priority is not None and not valid_priority(args.rt_priority):
         _cli.fail(f"--rt-priority {args.rt_priority}: 0 (normal scheduling) or a SCHED_FIFO priority 1-99")
     if not args.plant_timeout > 0:
         _cli.fail(f"--plant-timeout {args.plant_timeout:g}: must be > 0 seconds")

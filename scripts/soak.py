@@ -69,8 +69,8 @@ def main(argv=None) -> int:
     done.set()
     rep = result.plant_report
     lat = rep["latency_ms"]
-    from multiamc_graph.scheduling import describe
-    scheduling = {name: r["scheduling"] for name, r in result.node_reports.items() if r.get("scheduling")}
+    from multiamc_graph.scheduling import describe, of_reports
+    scheduling = of_reports(result.node_reports)
     lines = ["# Soak", "", f"Command: `{' '.join(shlex.quote(a) for a in ['scripts/soak.py'] + sys.argv[1:])}`  ",
              f"Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}  ", f"Machine: {machine()}", "",
              f"Real-time run of {rep['steps']} steps at Ts = {config.sample_time:g} s with recording: "

@@ -548,7 +548,7 @@ class Graph:
                 self.dead.add(name)
                 steps = recording.count("y")
                 when = f"during the run at step {steps}" if steps else "during start-up"
-                message = f"node {name} {self.how_it_ended(name)} {when}; its log ends: {self.log_tail(name)}"
+                message = self._ended(name, when)
                 if self.mode == "lockstep":
                     raise GraphError(message)
                 if name == "supervisor" and len(self.restarts) < MAX_RESTARTS:
@@ -566,7 +566,7 @@ class Graph:
                 raise GraphError("the run did not finish in time")
         if plant is not None and self.exit_code("plant") != 0:
             when = "during the run" if recording.count("y") else "during start-up"
-            raise GraphError(f"node plant {self.how_it_ended('plant')} {when}; its log ends: {self.log_tail('plant')}")
+            raise GraphError(self._ended("plant", when))
 
     def _until_next_look(self) -> float:
         """Seconds to record before the next round of checks: LOOK_S, but while the stranger check is pending,
@@ -695,15 +695,16 @@ class Graph:
             return self._report(name).get("exit_code", code)
         return code
 
-    def how_it_ended(self, name: str) -> str:
-        """'exited with code N', or for a process a signal ended, 'was killed by SIGNAME (exit code -N)'."""
-        code = self.exit_code(name)
+    def _ended(self, name: str, when: str) -> str:
+        """'node NAME exited with code N WHEN; its log ends: ...' (for a process a signal ended: 'was killed by
+        SIGNAME (exit code -N)')."""
+        code, how = self.exit_code(name), None
         if code is not None and code < 0:
             try:
-                return f"was killed by {signal.Signals(-code).name} (exit code {code})"
+                how = f"was killed by {signal.Signals(-code).name} (exit code {code})"
             except ValueError:
                 pass
-        return f"exited with code {code}"
+        return f"node {name} {how or f'exited with code {code}'} {when}; its log ends: {self.log_tail(name)}"
 
     def _completed(self, name: str) -> bool:
         """A node that ended by itself after the last step (exit 0, its report says so)."""

@@ -22,6 +22,7 @@ from rclpy.parameter import Parameter
 from multiamc_core.config import Config, ConfigError, describe_field, parse_sections, split_parameters, yaml_value
 
 from .executors import EXECUTORS
+from .scheduling import valid_priority
 from .strangers import DISCOVERY_S
 
 #: Process parameters (not scenario fields): default and description.
@@ -93,7 +94,7 @@ def process_parameters(node, given: dict) -> dict:
         raise UsageError(f"parameter mode: must be one of {', '.join(MODES)}, got {values['mode']!r}")
     if values["executor"] not in EXECUTORS:
         raise UsageError(f"parameter executor: must be one of {', '.join(EXECUTORS)}, got {values['executor']!r}")
-    if not 0 <= values["rt_priority"] <= 99:
+    if not valid_priority(values["rt_priority"]):
         raise UsageError(f"parameter rt_priority: must be 0 (normal scheduling) or a SCHED_FIFO priority 1-99, "
                          f"got {values['rt_priority']!r}")
     for name in ("match_timeout", "step_timeout", "command_wait"):

@@ -103,6 +103,16 @@ def threads_at_fifo(priority: int) -> tuple[int, int]:
     return at, count
 
 
+def valid_priority(priority: int) -> bool:
+    """Whether ``priority`` is an rt_priority: 0 (normal scheduling) or a SCHED_FIFO priority."""
+    return priority == 0 or priority in PRIORITIES
+
+
+def of_reports(node_reports: dict[str, dict]) -> dict[str, dict]:
+    """The :meth:`Scheduling.report` s in the nodes' run reports, by node (the nodes whose report has one)."""
+    return {name: report["scheduling"] for name, report in node_reports.items() if report.get("scheduling")}
+
+
 def describe(reports: dict[str, dict]) -> str:
     """One line for the nodes' :meth:`Scheduling.report` s (by node name): the outcome, and which nodes had which
     where they differ."""

@@ -78,8 +78,9 @@ def strict(value):
     return value
 
 
-def show_theta(value, fmt="{:.4g}", unit=" N/m"):
-    """θ* or θσ: one number with ``unit`` (p = 1), or a tuple of its p components (p ≥ 2; each n/a if missing)."""
+def show_theta(value, fmt="{:.4g}", unit=""):
+    """θ* or θσ: one number with ``unit`` (p = 1, e.g. ' N/m'), or a tuple of its p components (p ≥ 2; each n/a if
+    missing)."""
     if isinstance(value, (list, tuple)):
         return "(" + ", ".join(show(v, fmt) for v in value) + ")"
     return show(value, fmt, unit)
@@ -90,10 +91,11 @@ def summary(run, metrics: dict, held) -> str:
     ts = run.sample_time
     rms = _cli.rms_label(held.expected_steps, ts)
     y_unit = _cli.unit(run.output_unit)
+    theta_unit = _cli.unit(run.parameter_units[0]) if run.parameter_count == 1 else ""
     if isinstance(s.get("theta"), list) or run.parameter_count > 1:
-        theta = show_theta(s.get("theta"), "{}", unit="")
+        theta = show_theta(s.get("theta"), "{}")
     else:  # p = 1 as before θ ∈ R^p
-        theta = f"{show(s.get('theta'), '{}')} N/m"
+        theta = show(s.get("theta"), "{}", theta_unit)
     lines = [
         f"{run.path}",
         f"  scheme {s.get('scheme')}, θ* = {theta}, case {show(s.get('case'), '{}')}, "
@@ -109,7 +111,7 @@ def summary(run, metrics: dict, held) -> str:
             f"  convergence to final controller    : {show(metrics['convergence_s'], unit=' s')}",
             f"  switches of σ                      : {show(metrics['switches'], '{}')}",
             f"  final σ, θσ                        : {show(metrics['final_sigma'], '{}')}, "
-            f"{show_theta(metrics['final_theta_sigma'])}",
+            f"{show_theta(metrics['final_theta_sigma'], unit=theta_unit)}",
             f"  diverged                           : {'YES' if metrics['diverged'] else 'no'}",
         ]
     else:
@@ -139,12 +141,14 @@ def summary(run, metrics: dict, held) -> str:
         if metrics["switches"] is None and s.get("scheme") == "multi-amc":
             switches = needs_end + ("" if metrics["switches_held"] is None
                                     else f"; {metrics['switches_held']} within the diagnostics held")
-        final = f"{show(metrics['final_sigma'], '{}')}, {show_theta(metrics['final_theta_sigma'])}"
+        final = (f"{show(metrics['final_sigma'], '{}')}, "
+                 f"{show_theta(metrics['final_theta_sigma'], unit=theta_unit)}")
         if metrics["final_sigma"] is None and metrics["final_theta_sigma"] is None:
             final = "n/a (the run's last step is missing)"
         if p:
             final += (f"; at the last step every topic holds, {p - 1} (t = {(p - 1) * ts:g} s): "
-                      f"σ {show(metrics['last_sigma'], '{}')}, θσ {show_theta(metrics['last_theta_sigma'])}")
+                      f"σ {show(metrics['last_sigma'], '{}')}, "
+                      f"θσ {show_theta(metrics['last_theta_sigma'], unit=theta_unit)}")
         if metrics["diverged"] is None:
             diverged = f"not within the {metrics['y_held_s']:g} s of y held (n/a after)"
         else:

@@ -159,6 +159,27 @@ def test_only_good_bags_exit_0(good_bag, tmp_path):
     assert "parameters θ" not in done.stdout  # p = 1: as before θ ∈ R^p
 
 
+class _WithUnits:
+    """A configuration as ``config`` but with θ's units ``units`` (a user's one-parameter plant)."""
+
+    def __init__(self, config, units):
+        self._config, self.parameter_units = config, units
+
+    def __getattr__(self, name):
+        return getattr(self._config, name)
+
+
+@pytest.mark.parametrize("units, theta, final", [(("kg",), "θ* = 0.05 kg,", r" kg\n"), (("",), "θ* = 0.05,", r"\d\n")])
+def test_a_single_parameter_is_printed_in_its_own_unit(config, tmp_path, units, theta, final):
+    """p = 1 of a user's plant: θ* and the final θσ in the scenario's unit or none, never the two carts' N/m."""
+    bag = tmp_path / "bag"
+    write_run(bag, _WithUnits(config, units), short_trajectories(config, steps=120))
+    done = script("analyze_bag.py", bag, "--no-figures")
+    assert done.returncode == 0, done.stderr
+    assert f"  scheme multi-amc, {theta} case ideal" in done.stdout and "N/m" not in done.stdout
+    assert re.search(r"  final σ, θσ +: \d+, [-\d.e]+" + final, done.stdout), done.stdout
+
+
 def test_two_parameter_bags(tmp_path):
     """config/two_cart_mass_grid.yaml (p = 2, N = 12): θ* and θσ as tuples, lists in the JSON, a β heat map."""
     from multiamc_core.config import load_config
@@ -171,7 +192,7 @@ def test_two_parameter_bags(tmp_path):
     assert done.returncode == 0, done.stderr
     no_traceback(done)
     assert done.stdout.count("θ* = (0.375, 0.125), case ideal") == 2
-    assert done.stdout.count("  parameters θ = (k(1/m1+1/m2), k/(m1 m2))\n") == 2
+    assert done.stdout.count("  parameters θ = (k(1/m1+1/m2) in 1/s², k/(m1 m2) in 1/(kg s²))\n") == 2
     finals = [line.split(": ", 1)[1] for line in done.stdout.splitlines() if line.startswith("  final σ, θσ")]
     assert len(finals) == 2 and all(f.split(", ", 1)[1].startswith("(") and "N/m" not in f for f in finals)
     report = strict_json(tmp_path / "a.json")

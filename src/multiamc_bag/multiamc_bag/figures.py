@@ -41,7 +41,10 @@ def _title(runs) -> str:
     theta = s.get("theta")
     if theta is None:
         return f"{case}, θ* not recorded"
-    return f"{case}, θ* = ({_theta_text(theta)})" if _vector(theta) else f"{case}, θ* = {theta:g} N/m"
+    if _vector(theta):
+        return f"{case}, θ* = ({_theta_text(theta)})"
+    unit = runs[0].parameter_units[0]
+    return f"{case}, θ* = {theta:g}{f' {unit}' if unit else ''}"
 
 
 def plot_runs(runs, out_dir, stem: str | None = None, dpi: int = 120) -> list[Path]:
@@ -61,9 +64,8 @@ def plot_runs(runs, out_dir, stem: str | None = None, dpi: int = 120) -> list[Pa
     -------
     list of Path
         ``<stem>_output.png`` (y and y_m in m over t in s), ``<stem>_theta.png``
-        (θσ in N/m, true θ* dotted; for p ≥ 2 one panel per component, named
-        after the scenario's ``parameters`` and ``parameter_units`` where it
-        has them) and, when a run has mixing weights, for N ≤ 8 candidates
+        (θσ, true θ* dotted, in the scenario's ``parameter_units``; for p ≥ 2
+        one panel per component, named after the scenario's ``parameters``) and, when a run has mixing weights, for N ≤ 8 candidates
         ``<stem>_beta_1-4.png`` and ``<stem>_beta_5-N.png``, for N > 8
         ``<stem>_beta_map.png`` (a heat map per run); APPC has none.
     """
@@ -119,7 +121,8 @@ def _theta(runs, title: str, path: Path, dpi: int) -> Path:
     theta = theta[0] if _vector(theta) else theta  # p = 1 written as a list of one
     if theta is not None:
         ax.axhline(theta, color="k", ls=":", lw=1, label=f"θ* = {theta:g}")
-    ax.set(xlabel="t (s)", ylabel="θσ (N/m)", title=f"Parameter estimate θσ(t), {title}")
+    unit = runs[0].parameter_units[0]
+    ax.set(xlabel="t (s)", ylabel=f"θσ ({unit})" if unit else "θσ", title=f"Parameter estimate θσ(t), {title}")
     ax.grid(alpha=0.3)
     ax.legend()
     return _save(fig, path, dpi)
@@ -145,7 +148,7 @@ def _component_label(scenario: dict, j: int) -> str:
     label = f"θσ,{j + 1}"
     if j < len(names):
         label += f" = {names[j]}"
-    return label + (f" ({units[j]})" if j < len(units) else "")
+    return label + (f" ({units[j]})" if j < len(units) and units[j] else "")
 
 
 def _theta_components(runs, p: int, title: str, path: Path, dpi: int) -> Path:

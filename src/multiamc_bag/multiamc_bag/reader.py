@@ -43,7 +43,7 @@ class RecordedRun:
     y, u, y_ref : ndarray (K,)
         Output, input and reference y_m (for the two carts m, N, m; ``output_unit``).
     theta_sigma : ndarray (K, p)
-        Selected estimate θσ, its p components (p = 1: the stiffness in N/m).
+        Selected estimate θσ, its p components (in ``parameter_units``; the two carts: the stiffness in N/m).
         p is the number of the scenario's ``parameters`` (or of its θ* list);
         where it names neither, the length of the θσ messages. A bag from
         before θ ∈ R^p (theta_sigma a std_msgs/Float64) reads as p = 1.
@@ -105,6 +105,15 @@ class RecordedRun:
     def parameter_names(self) -> list[str] | None:
         """The scenario's parameter names (None in a bag from before they were recorded)."""
         return self.scenario.get("parameters")
+
+    @property
+    def parameter_units(self) -> list[str]:
+        """The units of θ's p components ("" none), as the scenario records them; a bag from before they were
+        recorded: N/m for p = 1 (the two carts' stiffness), none for p ≥ 2."""
+        units = self.scenario.get("parameter_units")
+        if units is not None:
+            return list(units)
+        return ["N/m"] if self.parameter_count == 1 else [""] * self.parameter_count
 
     @property
     def theta_star(self) -> np.ndarray | None:
@@ -511,9 +520,9 @@ def run_metrics(run: RecordedRun, held: Completeness | None = None) -> dict:
     -------
     dict
         complete (bool), steps_held (P: every loop topic held at steps 0..P-1),
-        held_s (P·Ts), rms (m), convergence_s (s; None for APPC), switches
+        held_s (P·Ts), rms (in ``output_unit``), convergence_s (s; None for APPC), switches
         (σ changes; None unless multi-amc), final_sigma (1-based; None for
-        APPC or not a valid σ), final_theta_sigma (N/m; p = 1 a float, p ≥ 2 a
+        APPC or not a valid σ), final_theta_sigma (``parameter_units``; p = 1 a float, p ≥ 2 a
         list of p values, each None if not finite), diverged (bool or
         None). For an incomplete run also: rms_held and rms_held_s (the RMS
         over the steps of the 50 s window for which y and y_m are held, and

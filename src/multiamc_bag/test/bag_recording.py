@@ -19,11 +19,12 @@ def run_theta(config):
 
 
 def scenario(config, scheme: str, steps: int) -> dict:
-    """As Graph.scenario() stores it: θ* a float for p = 1, a list for p ≥ 2; the parameters' names."""
+    """As Graph.scenario() stores it: θ* a float for p = 1, a list for p ≥ 2; the parameters' names and units."""
     theta = run_theta(config)
     return {"scheme": scheme, "theta": theta if config.parameter_count == 1 else [float(v) for v in theta],
-            "parameters": list(config.parameter_names), "output_unit": config.output_unit, "case": "ideal", "seed": 0, "steps": steps,
-            "mode": "lockstep", "config": config.source}
+            "parameters": list(config.parameter_names), "parameter_units": list(config.parameter_units),
+            "output_unit": config.output_unit, "case": "ideal", "seed": 0, "steps": steps, "mode": "lockstep",
+            "config": config.source}
 
 
 def candidates(tr, scheme: str) -> int:

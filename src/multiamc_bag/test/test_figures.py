@@ -114,7 +114,7 @@ def test_p2_theta_per_component_and_beta_heat_map(bags_p2, config_p2, tmp_path, 
     assert len(theta.axes) == 2
     assert theta.axes[0].get_title() == "Parameter estimate θσ(t), ideal case, θ* = (0.375, 0.125)"
     for j, ax in enumerate(theta.axes):
-        assert ax.get_ylabel() == f"θσ,{j + 1} = {config_p2.parameter_names[j]}"
+        assert ax.get_ylabel() == f"θσ,{j + 1} = {config_p2.parameter_names[j]} ({config_p2.parameter_units[j]})"
         lines = ax.get_lines()
         assert [line.get_linestyle() for line in lines] == ["-", "-.", "--", ":"]
         for line, run in zip(lines, runs):
@@ -129,12 +129,16 @@ def test_p2_theta_per_component_and_beta_heat_map(bags_p2, config_p2, tmp_path, 
         assert image.get_clim() == (0.0, 1.0) and ax.get_ylim() == (0.5, 12.5)
 
 
-def test_units_when_the_scenario_has_them(bags_p2, tmp_path, drawn):
+@pytest.mark.parametrize("units, labels", [
+    (None, ["θσ,1 = k(1/m1+1/m2)", "θσ,2 = k/(m1 m2)"]),  # a bag from before the units were recorded
+    (["", "V"], ["θσ,1 = k(1/m1+1/m2)", "θσ,2 = k/(m1 m2) (V)"])])
+def test_component_units_only_where_the_scenario_has_them(bags_p2, tmp_path, drawn, units, labels):
     run = read_bag(bags_p2["appc"])
-    run = dataclasses.replace(run, scenario={**run.scenario, "parameter_units": ["1/s²", "1/(kg s²)"]})
-    plot_runs([run], tmp_path, stem="u")
-    assert [a.get_ylabel() for a in drawn["u_theta.png"].axes] == ["θσ,1 = k(1/m1+1/m2) (1/s²)",
-                                                                 "θσ,2 = k/(m1 m2) (1/(kg s²))"]
+    scenario = {k: v for k, v in run.scenario.items() if k != "parameter_units"}
+    if units is not None:
+        scenario["parameter_units"] = units
+    plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="u")
+    assert [a.get_ylabel() for a in drawn["u_theta.png"].axes] == labels
 
 
 @pytest.mark.parametrize("unit, label", [("rad", "y (rad)"), ("", "y"), (None, "y (m)")])
@@ -146,6 +150,20 @@ def test_the_output_axis_carries_the_scenarios_output_unit(bags_p2, tmp_path, dr
         scenario["output_unit"] = unit
     plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="o")
     assert drawn["o_output.png"].axes[0].get_ylabel() == label
+
+
+@pytest.mark.parametrize("units, label, title", [
+    (["kg"], "θσ (kg)", "θ* = 0.05 kg"), ([""], "θσ", "θ* = 0.05"), (None, "θσ (N/m)", "θ* = 0.05 N/m")])
+def test_a_single_parameter_carries_the_scenarios_unit(bags, tmp_path, drawn, units, label, title):
+    """p = 1 of a user's plant: θσ's axis and θ* in the title in its unit or none; a bag from before the field is
+    the two carts' (N/m)."""
+    run = read_bag(bags["amc"])
+    scenario = {k: v for k, v in run.scenario.items() if k != "parameter_units"}
+    if units is not None:
+        scenario["parameter_units"] = units
+    plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="p")
+    (ax,) = drawn["p_theta.png"].axes
+    assert ax.get_ylabel() == label and ax.get_title() == f"Parameter estimate θσ(t), ideal case, {title}"
 
 
 @pytest.mark.parametrize("n, names", [

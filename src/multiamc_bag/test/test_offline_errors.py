@@ -153,7 +153,7 @@ def test_bad_scenario_in_custom_data(tmp_path, good_bag, text, message):
 def test_theta_sigma_of_another_length_than_the_parameters(tmp_path, good_bag):
     """A p = 1 recording whose scenario claims two parameters: θσ has 1 value, not p = 2."""
     bag = copy_bag(good_bag, tmp_path / "bag")
-    scenario = {**load_scenario(good_bag), "theta": [0.05, 1.0], "parameters": ["a", "b"]}
+    scenario = {**load_scenario(good_bag), "theta": [0.05, 1.0], "parameters": ["a", "b"], "parameter_units": ["", ""]}
     set_scenario(bag, json.dumps(scenario))
     with pytest.raises(BagError, match=r"/multiamc/theta_sigma: 1 values; expected p = 2 \(the scenario's parameters\)"):
         read_bag(bag, complete=False)

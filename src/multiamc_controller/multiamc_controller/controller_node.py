@@ -67,6 +67,7 @@ class ControllerNode(GraphNode):
             return
         self.outputs[k] = (msg.data, time.monotonic())
         self._run_ready_steps()
+        self.check_plant_mode(k)  # after the step's work: off the loop's path
 
     def _on_command(self, msg, info) -> None:
         self._place(self.placement.on_command(info, tuple(msg.data)))

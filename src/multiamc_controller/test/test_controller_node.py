@@ -11,7 +11,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from multiamc_core.config import load_config
 from multiamc_core.simulation import simulate
-from multiamc_graph.testing import RclpyHarness, next_domain
+from multiamc_graph.testing import RclpyHarness, clock_message, next_domain
 from multiamc_graph.topics import loop_qos
 from multiamc_controller.controller_node import ControllerNode
 
@@ -133,6 +133,38 @@ def test_lockstep_controller_waits_for_the_command_of_its_step(ros):
     peers.send_diagnostics(range(3, 10))
     assert spin_until(nodes, lambda: controller.done and len(peers.u) == 10)
     np.testing.assert_allclose(peers.u, ref.u[0], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode, clock", [("lockstep", False), ("lockstep", True), ("realtime", True),
+                                         ("realtime", False)])
+def test_a_plant_in_the_other_mode_is_warned_of_once(ros, capfd, mode, clock):
+    """As the supervisor: a lock-step controller that gets no clock, or a real-time one beside a clock's publisher
+    (whose waits on the wall clock would make a lock-step run depend on timing), says so once, at y's step 20."""
+    from rosgraph_msgs.msg import Clock
+    ros(f"mode:={mode}")
+    config = load_config(CONFIG)
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    peers = Peers()
+    ticks = peers.plant.create_publisher(Clock, "/clock", loop_qos()) if clock else None
+    controller = ControllerNode()
+    nodes = [controller, *peers.nodes]
+    assert spin_until(nodes, lambda: peers.matched() and (ticks is None or ticks.get_subscription_count()
+                                                          or mode == "realtime"))
+    for k in range(25):
+        peers.send_commands(ref, [k])
+        peers.send_diagnostics([k])
+        peers.y.publish(Float64(data=float(ref.y[0][k])))
+        if ticks is not None:
+            ticks.publish(clock_message(k, config.sample_time))
+        assert spin_until(nodes, lambda: len(peers.u) == k + 1)
+    logged = capfd.readouterr().err
+    assert controller.outcome is None
+    warned = {("lockstep", False): "lock-step, but no clock has come on /clock by y's step 20",
+              ("realtime", True): f"real time, but {NS}/plant publishes /clock"}.get((mode, clock))
+    if warned is None:
+        assert "same mode" not in logged, logged
+    else:
+        assert logged.count(warned) == 1, logged
 
 
 def test_a_bad_controller_parameter_exits_2_naming_the_field():

@@ -43,6 +43,7 @@ ACK_WAIT_S = 2.0
 TEARDOWN_S = 2.0  # longest wait for rclpy's teardown after the report is written (then SIGALRM ends the node)
 MATCH_NOTICE_S = 2.0  # a node still waiting for its subscribers after this long says which
 TYPE_DESCRIPTION_PARAMETER = "start_type_description_service"  # rclpy's switch for ~/get_type_description
+MODE_CHECK_STEP = 20  # y's step at which the supervisor and the controller check that the plant runs in their mode
 
 
 class RunFailure(RuntimeError):
@@ -199,6 +200,24 @@ class GraphNode(Node):
                 f"ignoring samples on {self.resolve_topic_name(topic)} that are not from the graph's publisher "
                 f"(publishers now: {', '.join(self.publishers_of(topic)) or 'none'})")
         return k
+
+    def check_plant_mode(self, k: int) -> None:
+        """At y's step MODE_CHECK_STEP, warn once if the plant seems to run in the other mode (nodes started by
+        hand with different ``mode`` values): in lock-step no clock has come, so this node's time stands at 0;
+        in real time a node publishes the graph's clock, and this node's waits on the wall clock make the run
+        depend on timing."""
+        if k != MODE_CHECK_STEP:
+            return
+        clock = self.resolve_topic_name("/clock")
+        if self.lockstep and self.get_clock().now().nanoseconds == 0:
+            self.get_logger().warning(
+                f"lock-step, but no clock has come on {clock} by y's step {k}: is the plant running with "
+                f"mode:=realtime? Every node of a graph needs the same mode; this node's time stands at 0")
+        elif not self.lockstep and self.count_publishers(clock):
+            self.get_logger().warning(
+                f"real time, but {', '.join(node_names(self.get_publishers_info_by_topic(clock)))} publishes "
+                f"{clock}: if that is the plant in lock-step, start every node with the same mode; in real time "
+                f"this node waits on the wall clock, so the run depends on timing")
 
     # -- ending -------------------------------------------------------------------------------------
     def fail(self, error: BaseException) -> None:

@@ -39,6 +39,14 @@ def next_domain() -> int:
     return next(_DOMAINS)
 
 
+def clock_message(k: int, sample_time: float):
+    """The rosgraph_msgs/Clock a lock-step plant publishes after y(k): k·Ts."""
+    from rosgraph_msgs.msg import Clock
+    tick = Clock()
+    tick.clock.sec, tick.clock.nanosec = divmod(round(k * sample_time * 1e9), 10**9)
+    return tick
+
+
 class RclpyHarness:
     """rclpy.init with a node's command line, spinning until a condition holds, and the cleanup.
 

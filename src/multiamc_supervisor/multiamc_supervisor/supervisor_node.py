@@ -89,6 +89,7 @@ class SupervisorNode(GraphNode):
             self.step = k  # resuming: the first y places this supervisor in the run
             self.get_logger().info(f"resuming: the first y is step {k}")
         self._run_ready_steps()
+        self.check_plant_mode(k)  # after the step's work: off the loop's path
 
     def _on_u(self, msg, info) -> None:
         self._publish_later()  # u(k) has come: step k's loop is closed

@@ -12,7 +12,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from multiamc_core.config import load_config
 from multiamc_core.simulation import make_plant, simulate
-from multiamc_graph.testing import RclpyHarness, next_domain
+from multiamc_graph.testing import RclpyHarness, clock_message, next_domain
 from multiamc_graph.topics import loop_qos
 from multiamc_supervisor.supervisor_node import SupervisorNode
 
@@ -150,6 +150,42 @@ def test_a_y_history_of_the_wrong_length_is_refused_and_the_run_goes_on_as_witho
     assert supervisor.outcome is None and supervisor.warm_up and supervisor.history is not None
     assert supervisor.report()["rejected"] == {"y_history": 1}
     np.testing.assert_array_equal(np.array(peers.got["diagnostics"])[:, 0], np.arange(20))
+
+
+@pytest.mark.parametrize("mode, clock, warned", [
+    ("lockstep", False, "lock-step, but no clock has come on /clock by y's step 20: is the plant running with "
+                        "mode:=realtime?"),
+    ("lockstep", True, None),
+    ("realtime", True, f"real time, but {NS}/plant publishes /clock: if that is the plant in lock-step, start "
+                       "every node with the same mode"),
+    ("realtime", False, None)])
+def test_a_plant_in_the_other_mode_is_warned_of_once(ros, capfd, mode, clock, warned):
+    """Nodes started by hand with different modes: a lock-step supervisor that gets no clock, or a real-time one
+    beside a clock's publisher, says so once, at y's step 20; a plant in its own mode goes unremarked."""
+    from rosgraph_msgs.msg import Clock
+    ros(f"mode:={mode}")
+    config = load_config(CONFIG)
+    ref = simulate(config, "multi-amc", [config.theta], [config.case], [config.seed])
+    peers = Peers()
+    ticks = peers.plant.create_publisher(Clock, "/clock", loop_qos()) if clock else None
+    supervisor = SupervisorNode()
+    nodes = [supervisor, *peers.nodes]
+    assert spin_until(nodes, lambda: _matched(peers, supervisor) and (ticks is None or ticks.get_subscription_count()
+                                                                      or mode == "realtime"))
+    peers.history.publish(Float64MultiArray(data=make_plant(config, [config.theta], [config.case],
+                                                            [config.seed]).past_outputs[0].tolist()))
+    for k in range(25):
+        peers.y.publish(Float64(data=float(ref.y[0][k])))
+        if ticks is not None:
+            ticks.publish(clock_message(k, config.sample_time))
+        peers.u.publish(Float64(data=float(ref.u[0][k])))
+        assert spin_until(nodes, lambda: len(peers.got["beta"]) == k + 1)
+    logged = capfd.readouterr().err
+    assert supervisor.outcome is None
+    if warned is None:
+        assert "same mode" not in logged, logged
+    else:
+        assert logged.count(warned) == 1, logged
 
 
 def test_a_restarted_supervisor_resumes_when_its_first_u_is_of_a_later_step_than_its_first_y(ros):

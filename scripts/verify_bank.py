@@ -221,15 +221,23 @@ def _certified_text(candidate) -> str:
     cert = candidate.certificate
     shown = "none (not Schur)" if cert.margin is None else f"{cert.margin:.4f}"
     if cert.witness is not None:
-        shown += f" (witness {format_point(cert.witness)}: {cert.witness_root:.4f})"
+        root = f"{cert.witness_root:.4f}"
+        if cert.witness_root < cert.requested:  # floats misplace a root cluster; the exact test does not
+            root += f" in floats; exactly a root on or outside |z| = {cert.requested:g}"
+        shown += f" (witness {format_point(cert.witness)}: {root})"
     return shown if cert.degree_constant else shown + " (degree drops on Ω_i)"
 
 
 def _certificate_failures(report) -> list[str]:
-    """Lines naming the candidates not certified at the requested radius."""
+    """Lines naming the candidates not certified at the requested radius, and any certificate a grid point
+    contradicts."""
+    from multiamc_core.family import format_point
     limit = "Schur" if report.margin >= 1 else f"<= {report.margin:g}"
-    return [f"C{c.index + 1}: not certified {limit} over Ω_{c.index + 1} ({_certified_text(c)})"
-            for c in report.candidates if not c.certificate.certified]
+    lines = [f"C{c.index + 1}: not certified {limit} over Ω_{c.index + 1} ({_certified_text(c)})"
+             for c in report.candidates if not c.certificate.certified]
+    return lines + [f"C{c.index + 1}: INTERNAL ERROR: the exact loop at the grid point {format_point(c.contradicted_at)} "
+                    f"has a root outside the certified margin {c.certificate.margin:.4f}; the certificate is wrong "
+                    f"there: please report this with the file" for c in report.candidates if c.contradicted_at is not None]
 
 
 def _write_json(path, config, report) -> None:
@@ -252,6 +260,7 @@ def _write_json(path, config, report) -> None:
             "witness": None if c.certificate.witness is None else {"theta": listed(c.certificate.witness),
                                                                    "max_root": c.certificate.witness_root},
             "grid_worst": c.grid_worst, "grid_worst_at": listed(c.grid_worst_at),
+            "contradicted_at": None if c.contradicted_at is None else listed(c.contradicted_at),
         } for c in report.candidates],
         "cover": report.covers,
         "c2": {"holds": report.c2_holds, "worst": report.c2_worst_root, "at": listed(report.c2_worst_theta),

@@ -9,12 +9,16 @@ With the candidates A active and frozen weights β on the simplex Δ_A (β_i ≥
 linear in β for fixed θ: it is multi-affine. By the mapping theorem (Zadeh and
 Desoer; Bhattacharyya, Chapellat and Keel, 1995, ch. 11) its coefficient vector
 over a box B of θ times Δ_A lies in the convex hull of the K = |A|·2^d vertex
-polynomials Q_i(θ_v), θ_v the corners of B. That hull is a polytope of
+polynomials Q_i(θ_v), θ_v the corners of B (formed in exact rationals, as the
+candidates' own certificates form theirs). That hull is a polytope of
 polynomials of one degree (every generator has the leading coefficient
 lead D0(θ_v), which keeps one sign on Ω), so by the edge theorem (Bartlett, Hollot
 and Lin, 1988) all its roots lie in |z| < ρ if they do on its edges. Every edge
 joins two generators, so deciding every pair with
-:func:`~multiamc_core.certificate.edge_crossings` is sufficient. Where it
+:func:`~multiamc_core.certificate.edge_crossings` is sufficient. Two
+generators share a product of R_k, which every member of their segment keeps:
+it is divided out (:meth:`Hull.segments`), and the R_k are decided on their
+own, so each segment's degree is that of one candidate's loop plus one R_j. Where it
 succeeds C2 is proven for every β, not only the mixer's β(θ); where it fails
 nothing is shown and the grid check stands.
 
@@ -29,15 +33,16 @@ larger cell that contains it lies in that cell's hull and is not checked again.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from fractions import Fraction
 from itertools import combinations, product
 
 import numpy as np
 
-from .certificate import edge_crossings, first_outside
-from .design import closed_loop
+from .certificate import edge_crossings, exact_closed_loop, exact_multiply, first_outside, one_sign, roots_inside
 from .family import box_cuts, box_vertices
-from .polynomials import max_root_modulus, multiply
+from .polynomials import max_root_modulus
 
 
 @dataclass(frozen=True)
@@ -100,34 +105,69 @@ def arrangement_cells(lower, upper, omega_low, omega_high) -> list[BlendCell]:
     return cells
 
 
-def hull_generators(family, bank, cell: BlendCell, delay: int = 0) -> np.ndarray:
-    """The vertex polynomials Q_i(θ_v) of the cell's hull, (|A|·2^d, degree + 1), descending powers."""
+@dataclass(frozen=True)
+class Hull:
+    """A cell's blend hull, factored. Generator (i, v) is Q_i(θ_v) = L_i(θ_v)·Π_{j∈A∖i} R_j, where L_i(θ_v) =
+    z^τ D0(θ_v) R_i + N0(θ_v) S_i is candidate i's own loop at the corner θ_v; all in exact rationals
+    (:func:`~multiamc_core.certificate.exact_closed_loop`), descending powers."""
+
+    active: tuple[int, ...]
+    loops: dict  # i -> [L_i(θ_v) for each corner v]
+    denominators: dict  # i -> R_i
+
+    def generators(self) -> list[list[Fraction]]:
+        """The |A|·2^d generators Q_i(θ_v), multiplied out."""
+        out = []
+        for i in self.active:
+            others = [Fraction(1)]
+            for j in self.active:
+                if j != i:
+                    others = exact_multiply(others, self.denominators[j])
+            out += [exact_multiply(loop, others) for loop in self.loops[i]]
+        return out
+
+    def segments(self):
+        """Each pair of generators as a segment's two ends, their common factor divided out: (L_i(θ_v), L_i(θ_w))
+        for one candidate (common Π_{j≠i} R_j), (L_i(θ_v)·R_j, L_j(θ_w)·R_i) for two (common Π_{k≠i,j} R_k). A
+        member of the whole segment has the roots of the reduced one and those of the common factor's R_k."""
+        ends = [(i, v) for i in self.active for v in range(len(self.loops[i]))]
+        times = {(i, v, j): exact_multiply(self.loops[i][v], self.denominators[j])
+                 for i, v in ends for j in self.active if j != i}  # L_i(θ_v)·R_j
+        for (i, v), (j, w) in combinations(ends, 2):
+            yield (self.loops[i][v], self.loops[i][w]) if i == j else (times[i, v, j], times[j, w, i])
+
+
+def hull_of(family, bank, cell: BlendCell, delay: int = 0) -> Hull:
+    """The cell's :class:`Hull` (its corners' loops of every active candidate, exactly)."""
     corners = np.unique(box_vertices(cell.lower, cell.upper), axis=0)
-    out = []
-    for i in cell.active:
-        others = np.array([1.0])
-        for j in cell.active:
-            if j != i:
-                others = multiply(others, bank.denominators[j])
-        out.append(multiply(closed_loop(family, corners, bank.denominators[i], bank.numerators[i], delay), others))
-    return np.concatenate(out)
+    return Hull(cell.active,
+                {i: [exact_closed_loop(family, c, bank.denominators[i], bank.numerators[i], delay) for c in corners]
+                 for i in cell.active},
+                {i: [Fraction(float(c)) for c in bank.denominators[i]] for i in cell.active})
 
 
-def prove_hull(generators: np.ndarray, rho: float = 1.0) -> bool:
-    """Are all roots of every member of conv(generators) in |z| < ρ? Sufficient: every generator inside, the
-    leading coefficients of one sign, and no pair's segment crossing |z| = ρ."""
-    lead = generators[:, 0]
-    if not (np.all(lead > 0) or np.all(lead < 0)):
+def prove_hull(hull: Hull, rho: float = 1.0) -> bool:
+    """Are all roots of every member of the hull in |z| < ρ? Sufficient: the generators' leading coefficients
+    of one sign, every R_k and every own loop L_i(θ_v) inside (so every generator is), and no pair's reduced
+    segment crossing |z| = ρ (:meth:`Hull.segments`); all decided exactly."""
+    leads = []
+    for i in hull.active:
+        others = math.prod(hull.denominators[j][0] for j in hull.active if j != i)
+        leads += [loop[0] * others for loop in hull.loops[i]]
+    if not one_sign(leads):
         return False
-    if first_outside(generators, max_root_modulus(generators), rho) is not None:
+    if any(not roots_inside(hull.denominators[i], rho) for i in hull.active):
         return False
-    return all(edge_crossings(generators[a], generators[b], rho).size == 0
-               for a, b in combinations(range(len(generators)), 2))
+    loops = [loop for i in hull.active for loop in hull.loops[i]]
+    roots = [float(max_root_modulus(np.array(loop, dtype=float))) for loop in loops]  # degrees differ with R_i's
+    if first_outside(loops, np.array(roots), rho) is not None:
+        return False
+    return all(edge_crossings(a, b, rho).size == 0 for a, b in hull.segments())
 
 
 def certify_blends(family, bank, lower, upper, delay: int = 0, rho: float = 1.0) -> BlendCertificate:
     """Decide C2 on every overlap cell of the boxes [lower_i, upper_i] (N, p) of ``bank`` over ``family``'s Ω
     (see the module docstring), with an input delay of ``delay`` samples."""
     cells = arrangement_cells(lower, upper, family.lower, family.upper)
-    unproven = [cell for cell in cells if not prove_hull(hull_generators(family, bank, cell, delay), rho)]
+    unproven = [cell for cell in cells if not prove_hull(hull_of(family, bank, cell, delay), rho)]
     return BlendCertificate(cells=len(cells), unproven=unproven, radius=rho)

@@ -9,6 +9,14 @@ and Lin, 1988) then says that every root of every member lies in a simply
 connected region (here the disc |z| ≤ ρ) if and only if this holds on the
 p·2^(p-1) edges of the box.
 
+The polynomials decided are the exact ones (:func:`exact_closed_loop`): the
+stored floats of the family, of θ's box and of R_i and S_i are rational numbers,
+and the loop's sums and products are formed in rationals, with no rounding.
+Floats only estimate roots (to order the vertices and to find a witness).
+
+Each vertex polynomial is decided with the exact Schur–Cohn test (a k-fold root
+cluster, which the designer's pole placement makes, moves by (ε·|p|)^(1/k) under
+an eigenvalue solver's rounding: 5e-3 for k = 7, too far to trust its side of ρ).
 Each edge is a segment ``(1 - λ)·a + λ·b``, λ ∈ [0, 1], with endpoints a, b whose
 roots lie strictly inside |z| < ρ. By the boundary crossing theorem and zero
 exclusion (Bhattacharyya, Chapellat and Keel, 1995, ch. 1-2), a member has a root
@@ -18,7 +26,7 @@ where the real part is negative. Writing that imaginary part as
 ``sin ω · Σ_m d_m U_{m-1}(cos ω)`` (Chebyshev polynomials of the second kind)
 makes its zeros those of a polynomial in x = cos ω on (-1, 1), plus ω = 0 and π,
 and ``Re(a·conj(b))`` is a polynomial in x too (Chebyshev T). Both are formed in
-exact rational arithmetic from the bits of a, b and ρ, the zeros are isolated
+exact rational arithmetic from a, b and the bits of ρ, the zeros are isolated
 with Sturm sequences and the sign of the real part is decided at each
 (:mod:`multiamc_core.exact`): no eigenvalue solver, so the verdict is the same
 on every CPU and BLAS build. (Floats failed here: for the shipped two-cart bank
@@ -44,7 +52,6 @@ from .polynomials import max_root_modulus
 
 TOLERANCE = 1e-4  # bisection stops when the bracket [failed, proven] is this narrow
 ROOT_WIDTH = Fraction(1, 2 ** 40)  # a crossing's cos ω is located to this width (for its λ only)
-VERTEX_BAND = 1e-6  # a vertex whose float max|root| is this near ρ (relative) is decided exactly
 
 
 @dataclass(frozen=True)
@@ -65,7 +72,8 @@ class Certificate:
     requested : float
         The radius asked for.
     degree_constant : bool
-        Does lead(D0) keep one sign on the box (the condition of the edge theorem)?
+        Do the exact vertex loops' leading coefficients, lead(D0(θ_v)), keep one
+        sign on the box (the condition of the edge theorem)?
     """
 
     margin: float | None
@@ -93,15 +101,15 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
 
     Parameters
     ----------
-    a, b : array_like, shape (n + 1,)
+    a, b : sequence of float or Fraction, length n + 1
         Real polynomials of one degree (descending powers), both with every root
-        strictly inside |z| < ρ.
+        strictly inside |z| < ρ; decided as the rationals they are.
     rho : float
         Radius of the circle.
     """
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    n = a.size - 1
+    n = len(a) - 1
     a_up, b_up = (p + [0] * (n + 1 - len(p)) for p in _scaled_integers(rho, a, b))
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     c = {m: sum(a_up[k] * b_up[k - m] for k in range(max(0, m), min(n, n + m) + 1)) for m in range(-n, n + 1)}
     t, u = _chebyshev_power_bases(n)
     imaginary, real = [0] * max(n, 1), [0] * (n + 1)  # Im = sin ω · imaginary(cos ω), Re = real(cos ω)
@@ -116,7 +124,7 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
     if len(imaginary) > 1:  # else a and b are proportional (or Im vanishes only at ω = 0, π)
         zeros, real_sequence = exact.sturm_sequence(imaginary), exact.sturm_sequence(real)
         for interval in exact.isolate_roots(zeros, Fraction(-1), Fraction(1)):
-            if exact.sign_at_root(real_sequence, zeros, interval) <= 0:
+            if exact.sign_at_root(real, real_sequence, zeros, interval) <= 0:
                 crossings.append(sum(exact.refine_root(zeros, interval, ROOT_WIDTH)) / 2)
     x = np.array([float(x) for x in crossings])
     w = x + 1j * np.sqrt(np.clip(1 - x ** 2, 0, None))
@@ -126,31 +134,66 @@ def edge_crossings(a, b, rho: float) -> np.ndarray:
 
 
 def roots_inside(p, rho: float) -> bool:
-    """Whether every root of p (descending powers) lies in |z| < ρ, decided exactly on the bits of p and ρ: the
-    Schur–Cohn test of p(ρw) (multiamc_core.exact)."""
+    """Whether every root of p (descending powers; floats or Fractions) lies in |z| < ρ, decided exactly on the
+    rationals p and ρ are: the Schur–Cohn test of p(ρw) (multiamc_core.exact)."""
     if not rho > 0:
         raise ValueError(f"the radius must be positive, not {rho}")
-    (scaled,) = _scaled_integers(rho, np.asarray(p, dtype=float))
+    (scaled,) = _scaled_integers(rho, p)
     return exact.schur_stable(scaled)
 
 
-def _scaled_integers(rho: float, *polys: np.ndarray) -> list[list[int]]:
-    """Each p(ρw) (p in descending powers of z) in ascending powers of w, exactly, all times one common positive
-    integer (:func:`multiamc_core.exact.to_integers`)."""
+def _scaled_integers(rho: float, *polys) -> list[list[int]]:
+    """Each p(ρw) (p in descending powers of z; floats or Fractions) in ascending powers of w, exactly, all times
+    one common positive integer (:func:`multiamc_core.exact.to_integers`)."""
     r = Fraction(float(rho))
-    return exact.to_integers(*([Fraction(float(c)) * r ** j for j, c in enumerate(p[::-1])] for p in polys))
+    return exact.to_integers(*([Fraction(c) * r ** j for j, c in enumerate(p[::-1])] for p in polys))
 
 
-def first_outside(polys: np.ndarray, roots: np.ndarray, rho: float) -> int | None:
+def first_outside(polys, roots: np.ndarray, rho: float) -> int | None:
     """The polynomial of largest max|root| (``roots``, floats) among those with a root outside |z| < ρ, or None.
 
-    The floats decide where a root is at least VERTEX_BAND (relative) away from ρ, :func:`roots_inside` where it
-    is nearer: the eigenvalue solver's last bits, which differ between machines, cannot tip a verdict."""
-    for k in np.argsort(-roots, kind="stable"):
-        near = rho * (1 - VERTEX_BAND) < roots[k] < rho * (1 + VERTEX_BAND)
-        if (near and not roots_inside(polys[k], rho)) or (not near and roots[k] >= rho):
+    Each polynomial is decided exactly (:func:`roots_inside`); the floats only order them, so that the worst is
+    named. (A solver's roots of a k-fold cluster may be off by (ε·|p|)^(1/k), 5e-3 for k = 7: far more than
+    their last bits.)"""
+    for k in np.argsort(-np.asarray(roots), kind="stable"):
+        if not roots_inside(polys[k], rho):
             return int(k)
     return None
+
+
+def exact_closed_loop(family, theta, r, s, delay: int = 0) -> list[Fraction]:
+    """``z^τ·D0(z, θ)·R + N0(z, θ)·S`` at one θ (p,), descending powers, in exact rationals: the stored floats of
+    the family, θ, R and S are rational numbers, and the sums and products are formed without rounding (the
+    polynomial the certificates decide; :func:`~multiamc_core.design.closed_loop` is its float estimate)."""
+    theta = [Fraction(float(t)) for t in np.ravel(theta)]
+
+    def affine(base, slopes):
+        return [Fraction(float(c)) + sum((t * Fraction(float(row[i])) for t, row in zip(theta, slopes)), Fraction(0))
+                for i, c in enumerate(base)]
+    den = affine(family.den_base, family.den_slopes) + [Fraction(0)] * delay
+    return exact_add(exact_multiply(den, r), exact_multiply(affine(family.num_base, family.num_slopes), s))
+
+
+def exact_multiply(p, q) -> list[Fraction]:
+    """The product of two polynomials (descending powers; floats or Fractions), in exact rationals."""
+    out = [Fraction(0)] * (len(p) + len(q) - 1)
+    q = [Fraction(c) for c in q]
+    for i, a in enumerate(p):
+        a = Fraction(a)
+        for j, b in enumerate(q):
+            out[i + j] += a * b
+    return out
+
+
+def exact_add(p, q) -> list[Fraction]:
+    """The sum of two polynomials of possibly different lengths (descending powers), in exact rationals."""
+    n = max(len(p), len(q))
+    return [Fraction(a) + Fraction(b) for a, b in zip([0] * (n - len(p)) + list(p), [0] * (n - len(q)) + list(q))]
+
+
+def one_sign(values) -> bool:
+    """Are all ``values`` non-zero and of one sign (the leading coefficients of a polytope of one degree)?"""
+    return all(v > 0 for v in values) or all(v < 0 for v in values)
 
 
 def _chebyshev_power_bases(n: int) -> tuple[list[list[int]], list[list[int]]]:
@@ -165,18 +208,20 @@ def _chebyshev_power_bases(n: int) -> tuple[list[list[int]], list[list[int]]]:
     return bases
 
 
-def _edge_test(polys: np.ndarray, vertices: np.ndarray, roots: np.ndarray, rho: float):
-    """Decide the box at radius ρ from its vertex polynomials (2^p, deg + 1) and their max|root| (2^p,).
+def _edge_test(loop, vertices: np.ndarray, rho: float):
+    """Decide the box at radius ρ from its vertex polynomials ``loop`` = (exact, floats, float max|root|): the
+    2^p exact polynomials, their floats (2^p, deg + 1) and their max|root| (2^p,).
 
     Returns (proven, witness θ or None): the witness is the worst of the vertices,
     the crossings and the midpoints between crossings on the failing edges.
     """
-    k = first_outside(polys, roots, rho)
+    exact_polys, polys, roots = loop
+    k = first_outside(exact_polys, roots, rho)
     if k is not None:
         return False, vertices[k]
     best, witness = -np.inf, None
     for i, j in box_edges(vertices.shape[1]):
-        lam = edge_crossings(polys[i], polys[j], rho)
+        lam = edge_crossings(exact_polys[i], exact_polys[j], rho)
         if lam.size == 0:
             continue
         trial = np.concatenate([lam, (lam[:-1] + lam[1:]) / 2])
@@ -206,16 +251,15 @@ def certify(family, r, s, lower, upper, requested: float = 1.0, delays=(0,), tol
         Width of the final bisection bracket.
     """
     vertices = box_vertices(lower, upper)
-    lead = family.leading_coefficient(vertices)
-    if not (np.all(lead > 0) or np.all(lead < 0)):
-        roots = max_root_modulus(closed_loop(family, vertices, r, s, max(delays)))
+    loops = _vertex_loops(family, vertices, r, s, delays)
+    vertex_roots = [roots for _, _, roots in loops]
+    if not all(one_sign(p[0] for p in exact_polys) for exact_polys, _, _ in loops):
+        roots = np.max(vertex_roots, axis=0)
         k = int(np.argmax(roots))
         return Certificate(None, vertices[k], float(roots[k]), requested, False)
-    loops = [closed_loop(family, vertices, r, s, tau) for tau in delays]
-    vertex_roots = [max_root_modulus(polys) for polys in loops]
 
     def proven(rho):
-        return _prove_loops(loops, vertex_roots, vertices, rho)
+        return _prove_loops(loops, vertices, rho)
 
     ok, witness = proven(1.0)
     margin = None
@@ -242,10 +286,19 @@ def certify(family, r, s, lower, upper, requested: float = 1.0, delays=(0,), tol
     return Certificate(margin, np.asarray(witness, dtype=float), root, requested, True)
 
 
-def _prove_loops(loops, vertex_roots, vertices, rho: float):
+def _vertex_loops(family, vertices: np.ndarray, r, s, delays) -> list[tuple]:
+    """For each delay: (the exact vertex polynomials, their floats, their float max|root|)."""
+    out = []
+    for tau in delays:
+        polys = closed_loop(family, vertices, r, s, tau)
+        out.append(([exact_closed_loop(family, v, r, s, tau) for v in vertices], polys, max_root_modulus(polys)))
+    return out
+
+
+def _prove_loops(loops, vertices, rho: float):
     """:func:`_edge_test` over the loops of several delays: (proven, witness of the first that fails)."""
-    for polys, roots in zip(loops, vertex_roots):
-        ok, witness = _edge_test(polys, vertices, roots, rho)
+    for loop in loops:
+        ok, witness = _edge_test(loop, vertices, rho)
         if not ok:
             return False, witness
     return True, None
@@ -255,8 +308,8 @@ def prove(family, r, s, lower, upper, rho: float, delays=(0,)) -> tuple[bool, np
     """Is every root of the candidate's loop in |z| < ρ for every θ of the box and every delay? (True, None)
     or (False, a witness θ). One radius, no bisection (the designer's test); the degree must be constant."""
     vertices = box_vertices(lower, upper)
-    lead = family.leading_coefficient(vertices)
-    if not (np.all(lead > 0) or np.all(lead < 0)):
-        return False, vertices[int(np.argmin(np.abs(lead)))]
-    loops = [closed_loop(family, vertices, r, s, tau) for tau in delays]
-    return _prove_loops(loops, [max_root_modulus(polys) for polys in loops], vertices, rho)
+    loops = _vertex_loops(family, vertices, r, s, delays)
+    leads = [p[0] for p in loops[0][0]]  # the same for every delay
+    if not one_sign(leads):
+        return False, vertices[int(np.argmin(np.abs(np.array(leads, dtype=float))))]
+    return _prove_loops(loops, vertices, rho)

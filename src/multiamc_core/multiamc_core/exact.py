@@ -8,7 +8,8 @@ integers in ascending powers (``p[i]`` multiplies x^i); points are Fractions.
 The Sturm sequence is built with sign-preserving pseudo-remainders made
 primitive (each step scales by a positive number only), so sign variations
 count distinct real roots as the textbook sequence over the rationals does. A
-polynomial with multiple roots gets the sequence of its square-free part.
+polynomial with multiple roots gets the sequence of its square-free part, which
+has the same roots but not always the same sign.
 """
 from __future__ import annotations
 
@@ -98,14 +99,18 @@ def refine_root(seq: list[list[int]], interval: tuple[Fraction, Fraction], width
     return a, b
 
 
-def sign_at_root(q_seq: list[list[int]], p_seq: list[list[int]], interval: tuple[Fraction, Fraction]) -> int:
-    """The sign of q (Sturm sequence ``q_seq``) at the one root of p (``p_seq``) in ``interval`` = (a, b]: the
-    interval is halved until q has no root in it. 0 if q vanishes there (or so nearly that MAX_BISECTIONS do
-    not separate them)."""
+def sign_at_root(q: list[int], q_seq: list[list[int]], p_seq: list[list[int]],
+                 interval: tuple[Fraction, Fraction]) -> int:
+    """The sign of q (its Sturm sequence ``q_seq``) at the one root of p (``p_seq``) in ``interval`` = (a, b]:
+    the interval is halved until q has no root in it, and q's sign is taken at its end. 0 if q vanishes there
+    (or so nearly that MAX_BISECTIONS do not separate them).
+
+    The sign is q's own, not that of the square-free polynomial that ``q_seq`` starts with when q has a multiple
+    root: the two differ by the sign of gcd(q, q'), which is negative where a double root's square is."""
     a, b = interval
     for _ in range(MAX_BISECTIONS):
         if count_roots(q_seq, a, b) == 0:
-            return sign_at(q_seq[0], b)
+            return sign_at(q, b)
         a, b = refine_root(p_seq, (a, b), (b - a) / 2)
     return 0
 
@@ -147,9 +152,7 @@ def _pseudo_division(p: list[int], g: list[int]) -> tuple[list[int], list[int]]:
 
 
 def _primitive(p: list[int]) -> list[int]:
-    g = 0
-    for c in p:
-        g = gcd(g, c)
+    g = gcd(*p)
     return _trim([c // g for c in p]) if g > 1 else _trim(list(p))
 
 

@@ -12,8 +12,10 @@ dense grid of Ω, with the sufficient proof of C2 over the overlaps beside it
 proven Schur at the radius 1 (no bisection, no grid), Schur R_i, the cover, and
 C2 on the points of the same dense grid of Ω that lie in two or more closed
 boxes. Elsewhere β is one-hot, so the blended loop is the candidate's own loop,
-which its certificate already covers; a bank the gate passes therefore passes
-:func:`verify_bank` at the radius 1.
+which its certificate already covers. So a bank the gate passes fails
+:func:`verify_bank` at the radius 1 only where a grid's float roots put a
+root of a proven loop on or outside the circle (a root cluster within the
+solver's rounding of it).
 
 Grids (:func:`grid_points`): the file's ``verification.grid_points`` per
 coordinate over Ω and over each Ω_i where it gives them; otherwise steps of
@@ -28,7 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .blend_certificate import BlendCertificate, certify_blends
-from .certificate import Certificate, certify, prove
+from .certificate import Certificate, certify, exact_closed_loop, prove, roots_inside
 from .design import blended_closed_loop, closed_loop
 from .family import box_grid, format_point, uncovered_point
 from .mixer import Mixer
@@ -91,6 +93,10 @@ class CandidateReport:
     ``grid_worst_at`` where; ``subset_fraction`` is the share of that grid where
     the loop is Schur. ``region_stable`` marks the points of the report's
     ``region`` grid that the candidate stabilises (its stability region Θ_i).
+    ``contradicted_at`` is a grid point whose exact loop has a root outside the
+    certified margin (None: there is none). The certificate rules that out, so
+    one would be a fault of the certificate; a float root beyond the margin
+    where the exact loop is inside is the solver's rounding (root clusters).
     """
 
     index: int
@@ -102,6 +108,7 @@ class CandidateReport:
     subset_fraction: float
     region_stable: np.ndarray
     r_max_root: float
+    contradicted_at: np.ndarray | None = None
 
     @property
     def region_fraction(self) -> float:
@@ -119,7 +126,7 @@ class CandidateReport:
 
     @property
     def ok(self) -> bool:
-        return self.subset_inside and self.r_schur and self.certificate.certified
+        return self.subset_inside and self.r_schur and self.certificate.certified and self.contradicted_at is None
 
 
 @dataclass
@@ -187,11 +194,13 @@ def verify_bank(config: Config, delay: int = 0, margin: float = 1.0, region=None
         lower, upper = config.lower[i], config.upper[i]
         grid, roots = grid_roots(family, r, s, lower, upper, grid_points(config, lower, upper), delay)
         k = int(np.argmax(roots))
+        certificate = certify(family, r, s, lower, upper, margin, (delay,))
         candidates.append(CandidateReport(
-            index=i, lower=lower, upper=upper, certificate=certify(family, r, s, lower, upper, margin, (delay,)),
+            index=i, lower=lower, upper=upper, certificate=certificate,
             grid_worst=float(roots[k]), grid_worst_at=grid[k], subset_fraction=float(np.mean(roots < 1)),
             region_stable=max_root_modulus(closed_loop(family, region_grid, r, s, delay)) < 1,
-            r_max_root=float(max_root_modulus(r))))
+            r_max_root=float(max_root_modulus(r)),
+            contradicted_at=_contradiction(family, r, s, grid, roots, certificate.margin, delay)))
         if progress is not None:
             progress(i + 1, bank.size)
     grid = c2_grid(config)
@@ -202,6 +211,17 @@ def verify_bank(config: Config, delay: int = 0, margin: float = 1.0, region=None
                       margin=margin, delay=delay, c2_failures=grid[worst >= 1],
                       grid_points=grid_points(config, family.lower, family.upper), region=region_grid,
                       c2_certificate=certify_blends(family, bank, config.lower, config.upper, delay))
+
+
+def _contradiction(family, r, s, grid, roots, margin, delay: int) -> np.ndarray | None:
+    """The first grid point (worst float root first) whose exact loop has a root outside the certified ``margin``,
+    among those whose float roots say so; None if there is none (or no margin was proven)."""
+    if margin is None:
+        return None
+    for k in np.flatnonzero(roots >= margin)[np.argsort(-roots[roots >= margin], kind="stable")]:
+        if not roots_inside(exact_closed_loop(family, grid[k], r, s, delay), margin):
+            return grid[k]
+    return None
 
 
 def stable_intervals(report: BankReport) -> list[list[tuple[float, float]]]:

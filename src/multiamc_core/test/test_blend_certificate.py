@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from multiamc_core.blend_certificate import arrangement_cells, certify_blends
-from multiamc_core.certificate import prove
+from multiamc_core.blend_certificate import arrangement_cells, certify_blends, prove_hull
+from multiamc_core.certificate import edge_crossings, prove
 from multiamc_core.config import load_config
 from multiamc_core.design import ControllerBank, blended_closed_loop
 from multiamc_core.family import AffinePlantFamily
@@ -71,6 +71,26 @@ def test_a_blend_that_destabilises_two_stabilising_candidates_is_not_proven():
     assert blended > 1
     result = certify_blends(family, bank, np.array([[0.0], [0.0]]), np.array([[1.0], [1.0]]))
     assert not result.proven and result.cells == 1 and result.unproven[0].active == (0, 1)
+
+
+def test_a_third_candidates_double_root_is_divided_out_and_decided_on_its_own():
+    """Three candidates active, R_3 with the double root -0.5: the generators Q_1 and Q_2 share R_3, and their
+    reduced segment (L_1·R_2, L_2·R_1) leaves the disc (max|root| 1.033) though each end is inside."""
+    from fractions import Fraction
+    from multiamc_core.blend_certificate import Hull
+    a, b = [1.0, -0.96875, 0.6875, -0.65625], [1.0, 1.1875, 1.328125, 0.59375]  # Schur, their segment is not
+    exact = lambda p: [Fraction(c) for c in p]  # noqa: E731
+    one, double = exact([1.0]), exact([1.0, 1.0, 0.25])
+    third = exact(np.polymul(a, [1.0, 1.0, 0.25]))  # L_3 = a·R_3: its degree is n + deg R_3, as every loop's
+    hull = Hull((0, 1, 2), {0: [exact(a)], 1: [exact(b)], 2: [third]}, {0: one, 1: one, 2: double})
+    q1, q2 = hull.generators()[:2]
+    lam = np.linspace(0, 1, 2001)[:, None]
+    segment = (1 - lam) * np.array(q1, dtype=float) + lam * np.array(q2, dtype=float)
+    assert max_root_modulus(segment).max() > 1.03
+    assert not prove_hull(hull)
+    assert edge_crossings(q1, q2, 1.0).size > 0  # undivided too: the sign of Re(a·conj b) is Re's own
+    stable = Hull((0, 1, 2), {0: [exact(a)], 1: [exact(a)], 2: [third]}, {0: one, 1: one, 2: double})
+    assert prove_hull(stable)
 
 
 @pytest.mark.parametrize("name", ["two_cart.yaml", "two_cart_designed.yaml", "two_cart_mass.yaml"])

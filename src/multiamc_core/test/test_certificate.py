@@ -4,7 +4,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from multiamc_core.certificate import box_edges, certify, edge_crossings, first_outside, prove, roots_inside
+from multiamc_core.certificate import (box_edges, certify, edge_crossings, exact_closed_loop, first_outside, prove,
+                                       roots_inside)
 from multiamc_core.config import load_config
 from multiamc_core.design import SingularDesignError, closed_loop, design_bank
 from multiamc_core.family import AffinePlantFamily, box_vertices
@@ -29,21 +30,21 @@ def test_edge_crossings_inside_the_circle_and_on_the_real_axis():
 def test_edge_crossings_need_no_eigenvalue_solver(shipped, monkeypatch):
     """The verdict must be the same on every CPU and BLAS build: no LAPACK call decides it. On the shipped
     two-cart bank's (5, 6) overlap, the colleague-matrix roots once found a crossing that does not exist on one
-    machine and not on another; dense sampling along every edge of its blend hull agrees with the verdict."""
-    from multiamc_core.blend_certificate import arrangement_cells, hull_generators
+    machine and not on another; dense sampling along every edge of its blend hull agrees with the verdict (each
+    edge with its ends' common factor, a product of R_k, divided out, as the certificate decides it)."""
+    from multiamc_core.blend_certificate import arrangement_cells, hull_of
     config = shipped[0]
-    hulls = [hull_generators(config.family, config.bank, cell)
+    hulls = [list(hull_of(config.family, config.bank, cell).segments())
              for cell in arrangement_cells(config.lower, config.upper, config.family.lower, config.family.upper)]
     lam = np.linspace(0, 1, 2001)[:, None]
-    sampled = [[max_root_modulus((1 - lam) * g[i] + lam * g[j]).max() for j in range(i + 1, len(g))]
-               for g in hulls for i in range(len(g))]
+    sampled = [[max_root_modulus((1 - lam) * np.array(a, dtype=float) + lam * np.array(b, dtype=float)).max()
+                for a, b in segments] for segments in hulls]
 
     def no_lapack(*args, **kwargs):
         raise AssertionError("an eigenvalue solver was called")
     monkeypatch.setattr(np.linalg, "eigvals", no_lapack)
     monkeypatch.setattr(np.linalg, "eig", no_lapack)
-    verdicts = [[edge_crossings(g[i], g[j], 1.0).size for j in range(i + 1, len(g))]
-                for g in hulls for i in range(len(g))]
+    verdicts = [[edge_crossings(a, b, 1.0).size for a, b in segments] for segments in hulls]
     assert sum(map(len, verdicts)) == 6 * len(hulls) > 0
     for found, worst in zip(verdicts, sampled):
         for crossings, modulus in zip(found, worst):
@@ -62,14 +63,16 @@ def test_roots_inside_agrees_with_the_roots_away_from_the_circle(moduli, angles,
     assert roots_inside(-p, rho) == roots_inside(p, rho)
 
 
-def test_a_vertex_root_next_to_the_radius_is_decided_exactly_not_by_the_solvers_last_bits():
+def test_a_vertex_is_decided_exactly_not_by_the_solvers_roots():
     rho = 0.95
     below, on = np.array([[1.0, -np.nextafter(rho, 0)]]), np.array([[1.0, -rho]])  # z - 0.95⁻ and z - 0.95
     # whatever a solver on some machine returns for them, within 1e-12 of the truth:
     for reported in (rho - 1e-12, rho, rho + 1e-12):
         assert first_outside(below, np.array([reported]), rho) is None
         assert first_outside(on, np.array([reported]), rho) == 0
-    assert first_outside(below, np.array([rho + 1e-3]), rho) == 0  # far from ρ the floats decide
+    # nor by a solver's root that is off by more than its last bits (a root cluster): the floats only order them
+    assert first_outside(below, np.array([rho + 1e-3]), rho) is None
+    assert first_outside(on, np.array([rho - 1e-3]), rho) == 0
 
 
 def test_box_edges_join_corners_that_differ_in_one_coordinate():
@@ -101,9 +104,65 @@ def test_an_unstable_pocket_between_grid_points_is_found():
     assert max_root_modulus(closed_loop(family, cert.witness[None], r, s))[0] > 1
 
 
+def _shared_factor_case():
+    """p = 1 on [0, 1] with one candidate, the gain 1/64 written with a hidden stable mode: R = (z + 0.5)², S =
+    (z + 0.5)²/64. The loop is (z + 0.5)²·(D0(θ) + 1/64), whose second factor is Schur at θ = 0 and at θ = 1 but
+    not between (max|root| 1.033 near θ = 0.72). Every coefficient is dyadic: the floats are exact."""
+    family = AffinePlantFamily(np.array([1.0, -0.96875, 0.6875, -0.671875]), np.array([[0.0, 2.15625, 0.640625, 1.25]]),
+                               np.array([0.0, 0.0, 0.0, 1.0]), np.zeros((1, 4)), np.array([0.0]), np.array([1.0]),
+                               ("a",), ("",))
+    return family, np.array([1.0, 1.0, 0.25]), np.array([1.0, 1.0, 0.25]) / 64
+
+
+def test_a_segment_whose_ends_share_a_double_root_is_not_proven_where_it_leaves_the_disc():
+    """Re(a·conj b) has the double factor |z + 0.5|² there: its square-free part has the other sign where the
+    crossing is, and the certificate once proved this box."""
+    family, r, s = _shared_factor_case()
+    worst = grid_roots(family, r, s, [0.0], [1.0], (1001,))[1]
+    assert worst.max() > 1.03 and worst[0] < 1 and worst[-1] < 1  # the ends inside, the middle out
+    cert = certify(family, r, s, [0.0], [1.0])
+    assert not cert.certified and cert.margin is None
+    assert 0.5 < cert.witness[0] < 0.95 and cert.witness_root > 1
+    assert not prove(family, r, s, [0.0], [1.0], 1.0)[0]
+
+
+def test_a_root_cluster_that_the_solver_puts_inside_is_decided_outside():
+    """The loop is one fixed degree-7 polynomial: (z - 0.99466...)^7 rounded, its constant term raised by 1.4e-14.
+    Its exact roots reach 1.0044 (a real one in (1, 1.01)); LAPACK's put them all below 0.9995."""
+    d0 = np.array([1.0, -6.962645163793336, 20.776469004383465, -34.44266224620778, 34.25886224524657,
+                   -20.4456258453367, 6.7788399006076965, -0.9632378948998942])
+    family = AffinePlantFamily(d0, np.zeros((1, 8)), np.zeros(8), np.zeros((1, 8)), np.array([0.0]), np.array([1.0]),
+                               ("a",), ("",))
+    r, s = np.array([1.0]), np.array([0.0])
+    assert max_root_modulus(d0) < 0.9996  # what the solver says
+    assert not roots_inside(d0, 1.0) and roots_inside(d0, 1.01)  # Schur–Cohn on the exact coefficients
+    cert = certify(family, r, s, [0.0], [1.0])
+    assert not cert.certified and cert.margin is None
+    assert not prove(family, r, s, [0.0], [1.0], 1.0)[0]
+
+
 @pytest.fixture(scope="module")
 def shipped():
     return [load_config(f"config/{name}.yaml") for name in ("two_cart", "two_cart_mass")]
+
+
+def test_verify_bank_names_a_grid_point_that_contradicts_a_certificate(shipped, monkeypatch):
+    """A fault of the certificate shows in the report: with every box claimed at 0.5 (the shipped loops' roots
+    reach 0.9-0.98), a grid point whose exact loop has a root outside 0.5 is named and the bank fails; the true
+    certificates are contradicted nowhere."""
+    from multiamc_core import verification
+    from multiamc_core.certificate import Certificate
+    config = shipped[0]
+    assert all(c.contradicted_at is None for c in verification.verify_bank(config).candidates)
+    monkeypatch.setattr(verification, "certify", lambda *args, **kwargs: Certificate(0.5, None, None, 1.0, True))
+    report = verification.verify_bank(config)
+    assert not report.ok
+    for c in report.candidates:
+        assert c.contradicted_at is not None and not c.ok
+        loop = exact_closed_loop(config.family, c.contradicted_at, config.bank.denominators[c.index],
+                                 config.bank.numerators[c.index])
+        assert not roots_inside(loop, 0.5)
+        assert np.all(config.lower[c.index] <= c.contradicted_at) and np.all(c.contradicted_at <= config.upper[c.index])
 
 
 def test_certificate_and_grid_agree_on_the_shipped_banks(shipped, monkeypatch):
@@ -160,16 +219,16 @@ def test_certified_means_no_sample_exceeds_and_refused_means_the_witness_does(ca
     p = family.parameter_count
     samples = family.lower + rng.random((400, p)) * (family.upper - family.lower)
     samples = np.concatenate([samples, box_vertices(family.lower, family.upper)])
-    roots = max_root_modulus(closed_loop(family, samples, r, s))
+    if cert.margin is not None:  # whatever was requested, a proven radius bounds every sample's exact loop, by the
+        # Schur–Cohn test (a float root of a k-fold cluster may be off by (ε·|p|)^(1/k): 6e-4 for the 5-fold one the
+        # designer places at the nominal point of a family that does not depend on θ)
+        assert all(roots_inside(exact_closed_loop(family, t, r, s), cert.margin) for t in samples)
     if cert.certified:
-        assert roots.max() <= cert.margin + 1e-9
         assert prove(family, r, s, family.lower, family.upper, requested)[0]
     else:
         assert cert.witness is not None
         assert np.all(cert.witness >= family.lower - 1e-12) and np.all(cert.witness <= family.upper + 1e-12)
         assert cert.witness_root >= requested - 1e-6
-    if cert.margin is not None:
-        assert roots.max() <= cert.margin + 1e-9  # whatever was requested, a proven radius bounds every sample
 
 
 @settings(max_examples=25, deadline=None)

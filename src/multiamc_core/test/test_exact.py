@@ -2,6 +2,7 @@
 from fractions import Fraction
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -51,9 +52,23 @@ def test_the_sign_of_q_at_a_root_of_p_is_found_where_q_changes_sign_nearby():
     q = [-7071, 10000]  # 10000x - 7071
     seq_p, seq_q = exact.sturm_sequence(p), exact.sturm_sequence(q)
     (interval,) = exact.isolate_roots(seq_p, Fraction(0), Fraction(1))
-    assert exact.sign_at_root(seq_q, seq_p, interval) == 1  # √2/2 = 0.70711 > 0.7071
-    assert exact.sign_at_root(exact.sturm_sequence([-7072, 10000]), seq_p, interval) == -1
-    assert exact.sign_at_root(exact.sturm_sequence([-1, 0, 2]), seq_p, interval) == 0  # q vanishes there
+    assert exact.sign_at_root(q, seq_q, seq_p, interval) == 1  # √2/2 = 0.70711 > 0.7071
+    assert exact.sign_at_root([-7072, 10000], exact.sturm_sequence([-7072, 10000]), seq_p, interval) == -1
+    assert exact.sign_at_root([-1, 0, 2], exact.sturm_sequence([-1, 0, 2]), seq_p, interval) == 0  # q vanishes
+
+
+@pytest.mark.parametrize("q", [
+    [1, -4, 4],  # (2x - 1)²: its square-free part 2x - 1 is negative at 0.3, q is not
+    [3, -11, 8, 4],  # (2x - 1)²·(x + 3)
+    [-1, 4, -4],  # -(2x - 1)²: its Sturm sequence is that of (2x - 1)² (made primitive), its sign is not
+    _from_roots([Fraction(1, 2)] * 3 + [Fraction(-2)]),
+])
+def test_the_sign_at_a_root_is_qs_own_when_q_has_a_multiple_root(q):
+    p = [-3, 10]  # root 0.3
+    seq_p = exact.sturm_sequence(p)
+    (interval,) = exact.isolate_roots(seq_p, Fraction(-1), Fraction(1))
+    expected = exact.sign_at(q, Fraction(3, 10))
+    assert expected != 0 and exact.sign_at_root(q, exact.sturm_sequence(q), seq_p, interval) == expected
 
 
 def test_a_multiple_root_is_one_root_and_deflation_removes_a_root_at_one():

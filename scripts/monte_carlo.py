@@ -226,7 +226,8 @@ def main(argv=None) -> int:
     diverged = sum(r.diverged for r in rows)
     print(f"diverged runs: {diverged} of {len(rows) * args.runs}")
     print("95 % CI: Student-t interval of the mean over the runs that did not diverge, its lower end clipped at 0 "
-          "(an RMS or a time is never negative); 'in': the paper's mean lies inside it")
+          "(an RMS or a time is never negative) and a convergence time's upper end at the run's length (a run that "
+          "never settles counts it); 'in': the paper's mean lies inside it")
     sys.stdout.flush()
     status = 0
     if args.json:

@@ -15,8 +15,10 @@ Schur-ness of each R_i. Grids: the file's
 verification.grid_points per coordinate; by default steps of 0.001 (C2: 0.0005)
 for p = 1 and 41 points per coordinate for p ≥ 2.
 
-For p = 1 the report shows each candidate's stability intervals Θ_i on
-[0.001, --grid-max] (beside the printed ones when the file has them); for p ≥ 2
+For p = 1 the report shows each candidate's stability intervals Θ_i on the θ
+grid [--grid-min, --grid-max] (by default the paper's (0, 5] when Ω lies inside
+it, else Ω widened by its width on each side; beside the printed ones when the
+file has them); for p ≥ 2
 each Θ_i as the fraction of Ω's grid and of Ω_i's grid it stabilises.
 
 Exit status 0 when every check holds and every candidate is certified at
@@ -43,6 +45,7 @@ if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 13
     exit_on_signals("verify_bank.py")
 
 import argparse
+import math
 
 import _cli
 import numpy as np
@@ -59,7 +62,11 @@ def main(argv=None) -> int:
     parser.add_argument("config", nargs="?", default=str(_cli.DEFAULT_CONFIG), help="scenario YAML (default: %(default)s)")
     parser.add_argument("--delay", type=int, default=0, metavar="N",
                         help="input delay of N samples in the loop (robustness check; default 0)")
-    parser.add_argument("--grid-max", type=float, default=5.0, help="upper end of the θ grid for Θ_i (default 5)")
+    parser.add_argument("--grid-min", type=float, default=None,
+                        help="p = 1: lower end of the θ grid on which the Θ_i are searched (default: see --grid-max)")
+    parser.add_argument("--grid-max", type=float, default=None,
+                        help="p = 1: its upper end (default: the paper's (0, 5] when Ω lies inside it, else Ω "
+                             "widened by its width on each side)")
     parser.add_argument("--propose", action="store_true",
                         help="propose subsets inside the delayed intervals that cover Ω (see above)")
     parser.add_argument("--margin", type=float, default=None, metavar="M",
@@ -86,10 +93,13 @@ def main(argv=None) -> int:
     config = _cli.load_config_or_exit(args.config)
     if config.parameter_count > 1 and args.propose:
         _cli.fail(f"--propose is 1-D only (p = 1); {config.source} has p = {config.parameter_count} parameters")
-    from multiamc_core.verification import GRID_STEP, verify_bank
+    from multiamc_core.verification import verify_bank
     margin = 1.0 if args.margin is None else args.margin
-    one = config.parameter_count == 1  # one parameter: Θ_i are searched on [GRID_STEP, --grid-max], as intervals
-    report = verify_bank(config, args.delay, margin, ([GRID_STEP], [args.grid_max]) if one else None,
+    one = config.parameter_count == 1  # one parameter: Θ_i are searched on [--grid-min, --grid-max], as intervals
+    if not one and (args.grid_min is not None or args.grid_max is not None):
+        _cli.fail(f"--grid-min and --grid-max are for one parameter; {config.source} has p = {config.parameter_count}")
+    args.region = _interval_region(config, args) if one else None
+    report = verify_bank(config, args.delay, margin, ([args.region[0]], [args.region[1]]) if one else None,
                          _progress("checked"))
     if json_path is not None:
         _write_json(json_path, config, report)
@@ -101,6 +111,20 @@ def main(argv=None) -> int:
     if args.propose:
         return _propose(config, args)
     return 1 if failures else 0
+
+
+def _interval_region(config, args) -> tuple[float, float]:
+    """The θ grid [--grid-min, --grid-max] of the Θ_i search (defaults: verification.interval_region); it must
+    hold Ω."""
+    from multiamc_core.verification import interval_region
+    low, high = interval_region(config.family)
+    low = low if args.grid_min is None else args.grid_min
+    high = high if args.grid_max is None else args.grid_max
+    omega = (float(config.family.lower[0]), float(config.family.upper[0]))
+    if not (math.isfinite(low) and math.isfinite(high) and low <= omega[0] and omega[1] <= high):
+        _cli.fail(f"the θ grid [--grid-min, --grid-max] = [{low:g}, {high:g}] must hold Ω = [{omega[0]:g}, "
+                  f"{omega[1]:g}]")
+    return low, high
 
 
 def _interval_text_report(config, report, args) -> list[str]:
@@ -115,7 +139,10 @@ def _interval_text_report(config, report, args) -> list[str]:
     for c in report.candidates:
         printed = "-" if config.printed_intervals is None else "[{:g}, {:g}]".format(*config.printed_intervals[c.index])
         subset = "[{:g}, {:g}]".format(c.lower[0], c.upper[0])
-        text = _interval_text(intervals[c.index]).replace(f"{args.grid_max:.3f}]", f">{args.grid_max:g}]")
+        low, high = args.region  # an interval reaching an end of the grid is marked open there
+        text = _interval_text(intervals[c.index]).replace(f"{high:.3f}]", f">{high:g}]")
+        if low < omega[0] and low != GRID_STEP:
+            text = text.replace(f"[{low:.3f},", f"[<{low:g},")
         print(f"C{c.index + 1:<3} {text:<28} {printed:<16} {subset:<16} {'yes' if c.subset_inside else 'NO':<8} "
               f"{c.r_max_root:.3f} {'(Schur)' if c.r_schur else '(NOT Schur)':<9} {_certified_text(c)}")
     print(f"Cover of Ω = [{omega[0]:g}, {omega[1]:g}] by the Ω_i: {'yes' if report.covers else 'NO'}")
@@ -282,9 +309,9 @@ def _propose(config, args) -> int:
     print()
     try:
         if args.shrink is None:
-            proposal = propose_robust_subsets(config, args.delay, overlap=overlap, grid_max=args.grid_max)
+            proposal = propose_robust_subsets(config, args.delay, overlap=overlap, region=args.region)
         else:
-            proposal = propose_subsets(config, args.delay, args.shrink, overlap, args.grid_max)
+            proposal = propose_subsets(config, args.delay, args.shrink, overlap, args.region)
     except ProposalError as exc:
         print(f"Proposal (delay {args.delay}): none: {exc}")
         return 1

@@ -22,9 +22,19 @@ DEFAULT_CHUNK = 4096  # runs simulated together; memory is O(chunk) (a few kB a 
 CONFIDENCE = 0.95
 
 
+NEGATIVE_THETA_TAG = 2 ** 64  # after the seed: θ*'s micro-units follow zig-zag coded (numpy's entries are >= 0)
+
+
 def run_seed(seed: int, theta, run: int) -> np.random.SeedSequence:
-    """Seed of one run: the same initial state for every scheme and case at (seed, θ*, run); θ* a float or (p,)."""
-    return np.random.SeedSequence([seed, *(int(round(t * 1e6)) for t in np.atleast_1d(theta)), run])
+    """Seed of one run: the same initial state for every scheme and case at (seed, θ*, run); θ* a float or (p,).
+
+    θ* enters in micro-units. SeedSequence takes non-negative integers only, so a θ* with a negative component
+    enters zig-zag coded (v -> 2v, -v -> 2v - 1) after NEGATIVE_THETA_TAG, which no θ* of the other form can
+    give there; a θ* with none keeps the entries (and so the seeds) it always had."""
+    micro = [int(round(t * 1e6)) for t in np.atleast_1d(theta)]
+    if min(micro) < 0:
+        micro = [NEGATIVE_THETA_TAG, *(2 * v if v >= 0 else -2 * v - 1 for v in micro)]
+    return np.random.SeedSequence([seed, *micro, run])
 
 
 @dataclass
@@ -61,11 +71,12 @@ def mean(values) -> float | None:
     return math.fsum(values) / len(values) if values else None
 
 
-def t_interval(values, confidence: float = CONFIDENCE) -> list[float] | None:
+def t_interval(values, confidence: float = CONFIDENCE, upper: float = math.inf) -> list[float] | None:
     """Student-t confidence interval ``[lo, hi]`` of the mean of the finite values (None for fewer than two).
 
     ``mean ± t_(1-α/2, n-1) · s/√n``, s the sample standard deviation; the sums are exactly rounded.
-    The metrics are never negative, so the lower end is clipped at 0.
+    The metrics are never negative, so the lower end is clipped at 0, and the upper one at ``upper`` (a
+    convergence time is at most the run's length, which a run that never settles counts).
     """
     from scipy.special import stdtrit  # the t quantile (scipy.stats costs a second to import)
     values = [float(v) for v in values if v is not None and math.isfinite(v)]
@@ -75,7 +86,7 @@ def t_interval(values, confidence: float = CONFIDENCE) -> list[float] | None:
     centre = math.fsum(values) / n
     spread = math.sqrt(math.fsum((v - centre) * (v - centre) for v in values) / (n - 1))
     half = float(stdtrit(n - 1, 0.5 + confidence / 2)) * spread / math.sqrt(n)
-    return [max(centre - half, 0.0), centre + half]
+    return [max(centre - half, 0.0), min(centre + half, upper)]
 
 
 def monte_carlo(config: Config, cases: Sequence[str], thetas, runs: int, seed: int,
@@ -106,6 +117,7 @@ def monte_carlo(config: Config, cases: Sequence[str], thetas, runs: int, seed: i
                                      [run_seed(seed, labels[g[1]], g[2]) for g in part], steps, on_step=hook))
         per_run[scheme] = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     wall = time.perf_counter() - start
+    run_length = (config.steps if steps is None else steps) * config.sample_time  # s: a run that never settles
     case_of = np.array([g[0] for g in grid])
     index_of = np.array([g[1] for g in grid])
     rows = []
@@ -119,6 +131,6 @@ def monte_carlo(config: Config, cases: Sequence[str], thetas, runs: int, seed: i
                 conv_runs = [float(v) if good and math.isfinite(v) else None for v, good in zip(m["convergence_s"], ok)]
                 paper_rms, paper_conv = paper_value(case, theta[0], scheme) if paper else (None, None)
                 rows.append(Row(case, theta, scheme, mean(rms_runs), t_interval(rms_runs), rms_runs,
-                                mean(conv_runs), t_interval(conv_runs), conv_runs,
+                                mean(conv_runs), t_interval(conv_runs, upper=run_length), conv_runs,
                                 mean(m["switches"][ok]), int(np.count_nonzero(m["diverged"])), paper_rms, paper_conv))
     return rows, wall

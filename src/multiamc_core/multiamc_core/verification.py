@@ -44,6 +44,19 @@ DEFAULT_GRID_POINTS = 41  # per coordinate, for p ≥ 2 parameters
 ACTIVE_WEIGHT = 1e-12  # candidates with β_i below this are left out of the blended loop
 
 
+PAPER_REGION = (GRID_STEP, 5.0)  # the paper's Table 1 searches the stability intervals on (0, 5]
+
+
+def interval_region(family) -> tuple[float, float]:
+    """Where a one-parameter bank's stability intervals Θ_i are searched by default: the paper's (0, 5] when Ω
+    lies inside it, else Ω widened by its width on each side (kept at or above GRID_STEP where Ω is positive)."""
+    lo, hi = float(family.lower[0]), float(family.upper[0])
+    if PAPER_REGION[0] <= lo and hi <= PAPER_REGION[1]:
+        return PAPER_REGION
+    width = hi - lo
+    return (max(lo - width, GRID_STEP) if lo > 0 else lo - width), hi + width
+
+
 def grid_points(config: Config, lower, upper, refine: int = 1) -> tuple[int, ...]:
     """Points per coordinate of the verification grid over the box [lower, upper] (see the module docstring).
 
@@ -354,13 +367,14 @@ def subsets_inside_intervals(intervals, omega, margin: float, overlap: float = P
 
 
 def propose_subsets(config: Config, delay: int, margin: float, overlap: float = PROPOSAL_OVERLAP,
-                    grid_max: float = 5.0) -> SubsetProposal:
-    """Apply :func:`subsets_inside_intervals` to the bank's Θ_i with ``delay`` (sampled on [GRID_STEP, ``grid_max``]),
-    and verify the result. The rule is one-dimensional: ProposalError for p ≥ 2 parameters."""
+                    region: tuple[float, float] | None = None) -> SubsetProposal:
+    """Apply :func:`subsets_inside_intervals` to the bank's Θ_i with ``delay`` (sampled on ``region``, default
+    :func:`interval_region`), and verify the result. The rule is one-dimensional: ProposalError for p ≥ 2."""
     if config.parameter_count != 1:
         raise ProposalError(f"proposing subsets is 1-D only (p = 1); this configuration has p = {config.parameter_count}")
     omega = (float(config.family.lower[0]), float(config.family.upper[0]))
-    delayed = verify_bank(config, delay=delay, region=([GRID_STEP], [grid_max]))
+    low, high = interval_region(config.family) if region is None else region
+    delayed = verify_bank(config, delay=delay, region=([low], [high]))
     intervals = [_main_stretch(stretches, omega) for stretches in stable_intervals(delayed)]
     lower, upper = subsets_inside_intervals(intervals, omega, margin, overlap)
     proposed = replace(config, lower=lower[:, None], upper=upper[:, None])
@@ -369,7 +383,7 @@ def propose_subsets(config: Config, delay: int, margin: float, overlap: float = 
 
 
 def propose_robust_subsets(config: Config, delay: int, margins=PROPOSAL_MARGINS,
-                           overlap: float = PROPOSAL_OVERLAP, grid_max: float = 5.0) -> SubsetProposal:
+                           overlap: float = PROPOSAL_OVERLAP, region: tuple[float, float] | None = None) -> SubsetProposal:
     """The proposal with the smallest margin (of ``margins``, in order) whose subsets pass every check.
 
     Raises
@@ -380,7 +394,7 @@ def propose_robust_subsets(config: Config, delay: int, margins=PROPOSAL_MARGINS,
     why = "no margin given"
     for margin in margins:
         try:
-            proposal = propose_subsets(config, delay, margin, overlap, grid_max)
+            proposal = propose_subsets(config, delay, margin, overlap, region)
         except ProposalError as exc:
             why = str(exc)
             continue

@@ -151,6 +151,16 @@ def test_a_run_has_the_same_bits_alone_and_in_batches_of_7_and_20(name):
                 assert np.array_equal(one[0], getattr(batch7, field)[r]), (scheme, field, r, "batch of 7")
 
 
+def test_a_negative_theta_has_a_seed_of_its_own_and_the_others_keep_theirs():
+    """SeedSequence refuses negative entries: θ* with a negative component gets a tagged, zig-zag coded entry;
+    θ* ≥ 0 keeps the entries every published number was made with."""
+    assert run_seed(3, 0.1, 2).entropy == np.random.SeedSequence([3, 100000, 2]).entropy
+    assert run_seed(3, [0.375, 0.125], 2).entropy == np.random.SeedSequence([3, 375000, 125000, 2]).entropy
+    states = {tuple(run_seed(0, theta, 1).generate_state(4)) for theta in (-0.5, 0.5, -1.0, [0.5, -0.5], [-0.5, 0.5],
+                                                                         [0.5, 0.5], 0.000001, -0.000001, 0.0)}
+    assert len(states) == 9  # each θ* its own stream
+
+
 def test_streamed_metrics_equal_the_stored_runs_metrics():
     config = load_config(ROOT / "config" / "two_cart.yaml")
     seeds = [run_seed(0, 0.2, r) for r in range(4)]

@@ -22,7 +22,7 @@ DEFAULT_CHUNK = 4096  # runs simulated together; memory is O(chunk) (a few kB a 
 CONFIDENCE = 0.95
 
 
-NEGATIVE_THETA_TAG = 2 ** 64  # after the seed: θ*'s micro-units follow zig-zag coded (numpy's entries are >= 0)
+NEGATIVE_THETA_TAG = 1 << 64  # after the seed: θ*'s micro-units follow zig-zag coded (numpy's entries are >= 0)
 
 
 def run_seed(seed: int, theta, run: int) -> np.random.SeedSequence:

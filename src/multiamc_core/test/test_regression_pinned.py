@@ -17,7 +17,10 @@ rewritten once more, with the same commands: the certificate's bisection now
 starts from [0, 1] instead of the worst vertex's float root (so that its radii
 do not depend on the eigenvalue solver), its last bracket is 2^-14 wide instead
 of about 1e-4, and 13 printed margins came out 0.0001 lower (tighter); no
-other character changed.
+other character changed. Later that day the Monte Carlo outputs were rewritten:
+a convergence time's interval is now clipped at the run's length (100 s), which
+changed one upper end in each file (100.2 to 100.0) and the table's footnote;
+no other character or JSON value changed.
 """
 import json
 import pathlib

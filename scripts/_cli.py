@@ -173,3 +173,42 @@ def require_verified_bank(config, accept: bool, delay: int = 0):
         return check
     fail(f"{config.source}: the bank fails verification ({reasons}); see scripts/verify_bank.py, "
          "or pass --accept-failed-checks to run it anyway")
+
+
+def figure_path(path, flag: str) -> str:
+    """The file a figure flag's PATH names, checked before any work: PATH itself when its suffix is one that
+    matplotlib writes (png, svg, pdf, ...), PATH.png when it has none (the suffix is the file name's, never a
+    folder's); else exit 2 with one line naming the flag and the supported suffixes. Check the result with
+    :func:`require_output_file` and write to it with :func:`save_figure`, so the probe, the file and the
+    message name the same path."""
+    text = str(path)
+    if not text or text.endswith(("/", os.sep)) or Path(text).is_dir():
+        fail(f"{flag} {text}: is a folder, expected a file" if text else f"{flag}: empty path")
+    root, suffix = os.path.splitext(text)
+    if suffix in ("", "."):  # as matplotlib names it: 'fig' and 'fig.' are written to fig.png
+        return text.rstrip(".") + ".png" if suffix else text + ".png"
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    supported = sorted(Figure().canvas.get_supported_filetypes())
+    if suffix[1:].lower() not in supported:
+        fail(f"{flag} {text}: unsupported figure suffix {suffix} (supported: {', '.join('.' + s for s in supported)}; "
+             "none means .png)")
+    return text
+
+
+def save_figure(fig, path, flag: str = "", **options) -> Path:
+    """``fig.savefig(path, **options)``; any failure becomes an OutputWriteError of one line naming the flag,
+    the path and the reason, and a regular file left half-written there is removed."""
+    p = Path(path)
+    try:
+        fig.savefig(p, **options)
+    except (OSError, ValueError, RuntimeError) as exc:
+        if p.is_file() and not p.is_symlink():
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        why = (exc.strerror if isinstance(exc, OSError) else None) or (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise OutputWriteError(f"{flag + ' ' if flag else ''}{path}: cannot be written ({why})") from None
+    return p

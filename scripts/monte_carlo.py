@@ -16,6 +16,7 @@ if __name__ == "__main__":  # first of all: Ctrl-C/SIGTERM at any moment exit 13
 
 import argparse
 import json
+import os
 import platform
 import sys
 
@@ -102,7 +103,9 @@ def available_memory() -> int | None:
 
 
 def draw_spread(rows, case: str, path) -> None:
-    """Each run's RMS per θ* and scheme (a strip plot over a box plot), so the spread behind each mean shows."""
+    """Each run's RMS per θ* and scheme (a strip plot over a box plot), so the spread behind each mean shows.
+
+    A failed write raises OutputWriteError (one line, nothing half-written)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -135,8 +138,10 @@ def draw_spread(rows, case: str, path) -> None:
                  "95 % interval (black)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        _cli.save_figure(fig, path, "--figure", dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def main(argv=None) -> int:
@@ -156,8 +161,9 @@ def main(argv=None) -> int:
                         help="override any field of the file, e.g. estimator.gain:=0.5 (repeatable)")
     parser.add_argument("--json", metavar="PATH", help="write the rows as JSON")
     parser.add_argument("--figure", metavar="PATH",
-                        help="draw each run's RMS per θ* and scheme (one PNG per case: PATH with _ideal/_noisy "
-                             "before the suffix when both cases run)")
+                        help="draw each run's RMS per θ* and scheme, one figure per case: PATH itself for one case, "
+                             "PATH with _ideal/_noisy before the file name's suffix when both cases run; the "
+                             "suffix picks the format (.png, .svg, .pdf, ...; none means .png)")
     parser.add_argument("--chunk", type=int, default=None,
                         help="runs simulated together (default 4096; memory grows with it, the numbers do not change)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -198,7 +204,7 @@ def main(argv=None) -> int:
     if args.json:
         _cli.require_output_file(args.json, "--json")  # before the runs, so their results are never lost
     cases = ["ideal", "noisy"] if args.case == "both" else [args.case]
-    figures = _figure_paths(args.figure, cases)
+    figures = _figure_paths(args.figure, cases)  # the suffix checked before the runs
     for path in figures.values():
         _cli.require_output_file(path, "--figure")
 
@@ -239,22 +245,22 @@ def main(argv=None) -> int:
         try:
             draw_spread(rows, case, path)
             print(f"figure written to {path}", file=sys.stderr)
-        except OSError as exc:
-            print(f"error: --figure {path}: {exc.strerror or exc}", file=sys.stderr)
+        except _cli.OutputWriteError as exc:
+            print(f"error: {exc} (the tables above are complete)", file=sys.stderr)
             status = 1
     return status
 
 
 def _figure_paths(figure, cases) -> dict:
-    """Case -> PNG path of ``--figure`` (PATH itself for one case, PATH_ideal/PATH_noisy for both)."""
+    """Case -> file of ``--figure``: PATH for one case, ROOT_ideal.EXT and ROOT_noisy.EXT for both (ROOT.EXT the
+    file name's split; no suffix means .png, as matplotlib names the file). An unsupported suffix exits 2."""
     if not figure:
         return {}
+    path = _cli.figure_path(figure, "--figure")
     if len(cases) == 1:
-        return {cases[0]: figure}
-    stem, dot, suffix = figure.rpartition(".")
-    if not dot:
-        stem, suffix = figure, "png"
-    return {case: f"{stem}_{case}.{suffix}" for case in cases}
+        return {cases[0]: path}
+    root, ext = os.path.splitext(path)
+    return {case: f"{root}_{case}{ext}" for case in cases}
 
 
 def _write(path: str, text: str, flag: str) -> int:
@@ -262,7 +268,7 @@ def _write(path: str, text: str, flag: str) -> int:
     from multiamc_bag.outputs import OutputWriteError, write_output
     try:
         write_output(path, text, flag)
-    except OutputWriteError as exc:
+    except _cli.OutputWriteError as exc:
         print(f"error: {exc} (the tables above are complete)", file=sys.stderr)
         return 1
     print(f"rows written to {path}", file=sys.stderr)

@@ -102,10 +102,20 @@ def available_memory() -> int | None:
     return None
 
 
-def draw_spread(rows, case: str, path) -> None:
+def axis_labels(config) -> tuple[str, str]:
+    """(x, y) labels of the spread figure: θ* in the parameters' units and the RMS in the output's, where the
+    file gives them (Config.parameter_units, Config.output_unit; "" is none)."""
+    units = config.parameter_units
+    theta = (f"θ* ({units[0]})" if units[0] else "θ*") if len(units) == 1 else (
+        f"θ* ({', '.join(units)})" if all(units) else "θ*")
+    rms = f"RMS of y - y_m ({config.output_unit})" if config.output_unit else "RMS of y - y_m"
+    return theta, f"{rms}, first 50 s (per run)"
+
+
+def draw_spread(rows, case: str, path, config) -> None:
     """Each run's RMS per θ* and scheme (a strip plot over a box plot), so the spread behind each mean shows.
 
-    A failed write raises OutputWriteError (one line, nothing half-written)."""
+    The axes carry the config's units; a failed write raises OutputWriteError (one line, nothing half-written)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -132,8 +142,9 @@ def draw_spread(rows, case: str, path) -> None:
                 ax.plot([x, x], row.rms_ci95, color="black", lw=2, zorder=4)
     ax.set_xticks(range(len(thetas)), thetas)
     ax.set_yscale("log")
-    ax.set_xlabel("θ*")
-    ax.set_ylabel("RMS of y - y_m, first 50 s (per run)")
+    xlabel, ylabel = axis_labels(config)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(f"{'Ideal' if case == 'ideal' else 'Noisy'} case: each run's RMS (dots), box, and the mean's "
                  "95 % interval (black)", fontsize=9)
     ax.legend(fontsize=8)
@@ -243,7 +254,7 @@ def main(argv=None) -> int:
         status |= _write(args.json, json.dumps(document, indent=1), "--json")
     for case, path in figures.items():
         try:
-            draw_spread(rows, case, path)
+            draw_spread(rows, case, path, config)
             print(f"figure written to {path}", file=sys.stderr)
         except _cli.OutputWriteError as exc:
             print(f"error: {exc} (the tables above are complete)", file=sys.stderr)

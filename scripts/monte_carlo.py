@@ -197,6 +197,7 @@ def main(argv=None) -> int:
     p, family = config.parameter_count, config.family
     if args.thetas is not None:
         thetas = _cli.parse_points(args.thetas, p, "--thetas")
+        _check_theta_items(args.thetas, thetas, p)
     elif config.monte_carlo_thetas is not None:
         thetas = config.monte_carlo_thetas[:, 0].tolist() if p == 1 else config.monte_carlo_thetas.tolist()
     elif p == 1:
@@ -260,6 +261,19 @@ def main(argv=None) -> int:
             print(f"error: {exc} (the tables above are complete)", file=sys.stderr)
             status = 1
     return status
+
+
+def _check_theta_items(text: str, thetas, p: int) -> None:
+    """Refuse an empty item of ``--thetas`` (``0.1,,0.2``, a trailing comma) and a θ* given twice."""
+    items = text.replace(";", ",").split(",") if p == 1 else [c for point in text.split(";") for c in point.split(",")]
+    if any(not item.strip() for item in items):
+        _cli.fail(f"--thetas {text}: an empty item (two separators in a row, or one at an end)")
+    seen = set()
+    for theta in thetas:
+        key = tuple(np.atleast_1d(theta).tolist())
+        if key in seen:
+            _cli.fail(f"--thetas {text}: θ* = {_cli.theta_text(theta)} is given twice")
+        seen.add(key)
 
 
 def _figure_paths(figure, cases) -> dict:

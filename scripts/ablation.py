@@ -547,9 +547,14 @@ def main(argv=None) -> int:
         if unknown:
             _cli.fail(f"--variants: unknown {', '.join(unknown)} (see --list)")
         variants = [v for v in VARIANTS if v.name in names]
-    from pathlib import Path
-    base_text = Path(args.config).read_text()
+    from multiamc_core.config import ConfigError, read_parameter_file
+    _cli.load_config_or_exit(args.config)  # a missing, unreadable or invalid file: one line, exit 2
+    try:
+        base_text = read_parameter_file(args.config)
+    except ConfigError as exc:
+        _cli.fail(str(exc))
     printed = _cli.load_config_or_exit(PRINTED_CONFIG)
+    output = _cli.require_output_file(args.output, "--output")  # before the runs, so their results are never lost
     start = time.perf_counter()
     results = []
     for v in variants:
@@ -559,8 +564,6 @@ def main(argv=None) -> int:
               f"eligible {'yes' if r.eligible() else 'no'}", file=sys.stderr)
     winner, eligible = choose(results)
     command = " ".join([".venv/bin/python", "scripts/ablation.py", *(argv if argv is not None else sys.argv[1:])])
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
     write_report(output, results, winner, eligible, args, command, time.perf_counter() - start)
     print(f"chosen: {winner.variant.name} ({'meets the criterion' if eligible else 'criterion NOT met'}); "
           f"report written to {output}")

@@ -18,16 +18,24 @@ per-step summary. The estimator internals come from
 ``--previous`` runs config/two_cart_robust.yaml as it was before the derived
 normalisation (the noisy case with the fixed n_d weight 0 and the forgetting
 cost λ = 0.99); without it, the file as it is.
+
+The default --output is the tracked figure of the documented run (the default
+--config, --theta, --seed and no --param). Any other run must name its figure
+with --output; without it the script refuses (exit 2) before any simulation,
+so a tracked figure is never overwritten by another run's.
 """
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 
 import _cli
 
 ROOT = _cli.ROOT
+DEFAULT_CONFIG = ROOT / "config" / "two_cart_robust.yaml"
+DEFAULT_THETA, DEFAULT_SEED = 0.1, 0
 STEPS_S = (30.0, 60.0, 90.0)  # the reference's steps inside a 100 s run
 BEFORE_S, AFTER_S = 1.0, 7.0  # window around each step
 PREVIOUS = {"cases.noisy.normalisation": "fixed", "cases.noisy.signal": "forgetting", "switching.forgetting": 0.99}
@@ -45,6 +53,29 @@ def run(config_path, overrides, theta, seed):
     for name in ("phi", "estimates"):  # p = 1: drop the parameter axis of φ (B, K, 1) and θ_i (B, K, M, 1)
         tr.internals[name] = tr.internals[name][..., 0]
     return config, tr
+
+
+def _check_theta(config_path, extra, theta):
+    """θ* as the config loader checks scenario.theta (inside Ω, physical); else exit 2 naming --theta."""
+    from multiamc_core.config import ConfigError, load_config
+    try:
+        load_config(config_path, {**extra, "scenario.theta": theta})
+    except ConfigError as exc:
+        _cli.fail(f"--theta {theta:g}: {exc.rule}" if exc.field == "scenario.theta" else str(exc))
+
+
+def _output(args) -> str:
+    """--output, or the tracked figure of the documented run; any other run without --output exits 2."""
+    if args.output is not None:
+        return args.output
+    changed = [flag for flag, differs in (
+        ("--config", Path(args.config).resolve() != DEFAULT_CONFIG.resolve()), ("--theta", args.theta != DEFAULT_THETA),
+        ("--seed", args.seed != DEFAULT_SEED), ("--param", bool(args.param))) if differs]
+    default = ROOT / "docs" / "figures" / ("drift_mechanism.png" if args.previous else "drift_remedy.png")
+    if changed:
+        _cli.fail(f"{', '.join(changed)} given without --output: the default {default.relative_to(ROOT)} is the "
+                  "documented run's tracked figure; name this run's figure with --output PATH")
+    return str(default)
 
 
 def _require_scalar(config):
@@ -188,40 +219,44 @@ def plot(results, theta, output, title):
         ax.set_xlabel("t (s), windows around the reference steps at 30, 60, 90 s")
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
-    output.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(output, dpi=80)
-    plt.close(fig)
+    try:
+        _cli.save_figure(fig, output, "--output", dpi=80)
+    except _cli.OutputWriteError as exc:
+        _cli.fail(str(exc), code=1)
+    finally:
+        plt.close(fig)
 
 
 def main(argv=None) -> int:
-    from pathlib import Path
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--config", default=str(ROOT / "config" / "two_cart_robust.yaml"), help="(default: %(default)s)")
-    parser.add_argument("--theta", type=float, default=0.1, help="true stiffness θ* (default 0.1)")
-    parser.add_argument("--seed", type=int, default=0, help="Monte Carlo seed; run 0 of it is used (default 0)")
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="(default: %(default)s)")
+    parser.add_argument("--theta", type=float, default=DEFAULT_THETA,
+                        help=f"true stiffness θ*, inside the file's Ω (default {DEFAULT_THETA:g})")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                        help=f"Monte Carlo seed; run 0 of it is used (default {DEFAULT_SEED})")
     parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
                         help="extra override applied to all three runs (repeatable)")
     parser.add_argument("--previous", action="store_true",
                         help="the robust file before the derived normalisation (fixed n_d weight, forgetting λ = 0.99)")
     parser.add_argument("--output", default=None,
-                        help="figure (default: docs/figures/drift_mechanism.png with --previous, else drift_remedy.png)")
+                        help="figure; its suffix picks the format (none means .png). Default, for the documented "
+                             "run only (default --config, --theta and --seed, no --param): the tracked "
+                             "docs/figures/drift_mechanism.png with --previous, else drift_remedy.png; any other "
+                             "run needs --output")
     parser.add_argument("--table", action="store_true",
                         help="no figure: per θ* ≤ 1 of the paper, the noisy run's excursion after the step at 90 s")
     args = parser.parse_args(argv)
-    import yaml
-    extra = {}
-    for item in args.param:
-        name, sep, text = item.partition(":=")
-        if not sep:
-            _cli.fail(f"--param expects NAME:=VALUE, got {item!r}")
-        extra[name] = yaml.safe_load(text)
+    if args.seed < 0:
+        _cli.fail("--seed must be >= 0")
+    extra = _cli.param_overrides(args.param)
     if args.previous:
         extra = {**PREVIOUS, **extra}
-    if args.output is None:
-        args.output = str(ROOT / "docs" / "figures" / ("drift_mechanism.png" if args.previous else "drift_remedy.png"))
+    _require_scalar(_cli.load_config_or_exit(args.config, extra))  # --config and --param: one line, exit 2
     if args.table:
         print(excursion_table(args.config, extra, args.seed))
         return 0
+    _check_theta(args.config, extra, args.theta)
+    output = _cli.require_output_file(_cli.figure_path(_output(args), "--output"), "--output")  # before the runs
     results = []
     for label, overrides, colour, style in RUNS:
         config, tr = run(args.config, {**extra, **overrides}, args.theta, args.seed)
@@ -234,9 +269,9 @@ def main(argv=None) -> int:
           f"(Multi-AMC θσ = {multi.theta_sigma[0, before, 0]:.4f}), convergence {amc.metrics()['convergence_s'][0]:.1f} s")
     name = Path(args.config).name + (" as before the derived normalisation" if args.previous else "") + "".join(
         f", {k} = {v}" for k, v in extra.items() if not (args.previous and k in PREVIOUS))
-    plot(results, args.theta, Path(args.output),
+    plot(results, args.theta, output,
          f"Multi-AMC, {name}, θ* = {args.theta:g}, Monte Carlo seed {args.seed} run 0")
-    print(f"figure written to {args.output}")
+    print(f"figure written to {output}")
     return 0
 
 

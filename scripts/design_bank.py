@@ -14,6 +14,9 @@ by the edge-theorem certificate at --margin over its box (with and without the
 Γ_jj = rate / (mean square of φ_j) (--rate), i0 = the candidate with the smallest
 worst max|root| over Ω, AMC's θ(0) and APPC's target at C_i0's nominal point, the
 Monte Carlo grid = Ω's (physical) corners and the centres of the overlaps.
+Where the plant has no pole at z = 1 on all of Ω, the candidates are designed
+behind the controller's integrator z/(z - 1) (bank.integrator: true), so that y
+tracks a constant y_m without a static error (--integrator).
 
 The file is written only when the result parses and passes every check of
 scripts/verify_bank.py --margin M (certificates, cover, C2); errors are one line,
@@ -111,6 +114,11 @@ def main(argv=None) -> int:
                         help="adaptation rate per sample of the gain rule Γ_jj = G / ms(φ_j) (default 0.05)")
     parser.add_argument("--pole", type=float, default=None, metavar="P",
                         help="use this design pole only (default: the slowest of 0.85, 0.8, ..., 0.4 that succeeds)")
+    parser.add_argument("--integrator", choices=("auto", "on", "off"), default="auto",
+                        help="the controller's integrator z/(z - 1), the internal model of a constant y_m "
+                             "(bank.integrator): auto (default) adds it where the plant has no pole at z = 1 "
+                             "somewhere on Ω, so that y tracks y_m's levels without a static error; off leaves it "
+                             "out (regulation, or an offset accepted)")
     parser.add_argument("--out", required=True, metavar="NEW.yaml", help="the scenario file to write")
     args = parser.parse_args(argv)
     if not 0 < args.margin < 1:
@@ -138,6 +146,11 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         _cli.fail(str(exc))
     family = plant.family()
+    args.with_integrator = args.integrator == "on" or (args.integrator == "auto" and designer.needs_integrator(family))
+    if args.with_integrator:
+        print("design: the plant has no pole at z = 1 on all of Ω: the candidates are designed behind the "
+              "controller's integrator z/(z - 1) (bank.integrator: true)", file=sys.stderr)
+        family = family.with_integrator()
     delays = (0, args.delay) if args.delay else (0,)
     started = time.perf_counter()
     report = None
@@ -168,7 +181,8 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
     from multiamc_core.config import ConfigError, parse_config
     from multiamc_core.family import format_box, point_value
     from multiamc_core.polynomials import power_of_linear
-    family = plant.family()
+    family = plant.family()  # the plant's; its loops with the bank: loop
+    loop = family.with_integrator() if args.with_integrator else family
     p = family.parameter_count
     given = {name: sections.get(name, {}) for name in (SHARED, PLANT, SUPERVISOR, CONTROLLER)}
     merged = {name: _merge(DEFAULTS[name], given[name]) for name in DEFAULTS}
@@ -176,8 +190,9 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
     if plant.state_size == 0:
         merged[PLANT] = {k: v for k, v in merged[PLANT].items() if k != "initial_state_range"}
     shared["subsets"] = {"lower": _points(result.lower, p, "c"), "upper": _points(result.upper, p, "c")}
-    shared["bank"] = {"design": "pole_placement", "nominal": _points(result.nominal, p, "c"), "pole": result.pole}
-    i0, worst = designer.initial_index(family, result.bank)
+    shared["bank"] = {"design": "pole_placement", "nominal": _points(result.nominal, p, "c"), "pole": result.pole,
+                      **({"integrator": True} if args.with_integrator else {})}
+    i0, worst = designer.initial_index(loop, result.bank)
     thetas = designer.monte_carlo_grid(result, plant, MONTE_CARLO_POINTS)
     shared["monte_carlo"] = {"thetas": _points(thetas, p, "t")}
     scenario = shared["scenario"]
@@ -188,7 +203,8 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
     reference = shared["reference"]
     half = float(reference["period"]) / 2 / ts
     gain = designer.round_sig(designer.regressor_gains(family, result.bank, result.nominal, lam,
-                                                       (float(reference["low"]), float(reference["high"]), half), rate))
+                                                       (float(reference["low"]), float(reference["high"]), half), rate,
+                                                       args.with_integrator))
     est["gain"] = point_value(gain)
     supervisor["switching"]["initial_index"] = i0 + 1
     supervisor["multi_amc"] = {"initial_estimates": _points(result.nominal, p, "c")}
@@ -203,8 +219,10 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
     header = [
         f"# Made by: {command}",
         f"# from {args.input}'s plant family, Ω = {format_box(family.lower, family.upper)}.",
-        f"# {result.size} candidates by pole placement at (z - {result.pole:g})^{2 * family.order - 1} at their nominal "
-        f"points (poles tried: {'; '.join(f'{q:g}: {why}' for q, why in result.poles_tried)}).",
+        f"# {result.size} candidates by pole placement at (z - {result.pole:g})^{2 * loop.order - 1} at their nominal "
+        f"points (poles tried: {'; '.join(f'{q:g}: {why}' for q, why in result.poles_tried)})"
+        + ("; behind the controller's integrator z/(z - 1), as the plant has no pole at z = 1 on all of Ω."
+           if args.with_integrator else "."),
         f"# Certified margins (edge theorem: every root of every loop on Ω_i in |z| <= ρ_i, input delays "
         f"{', '.join(map(str, delays))} samples): {margins}.",
         f"# i0 = {i0 + 1}: the smallest worst max|root| over Ω ({worst[i0]:.4f}); AMC's θ(0) and APPC's target at "

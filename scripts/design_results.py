@@ -2,7 +2,8 @@
 """Results of a designed bank: the Theorem 2 check, a Γ sweep, and (p = 1) the pole/first-transient trade-off.
 
 - Theorem 2: ideal case, --long s runs, the RMS of y - y_m over the last 15 s
-  (worst run) relative to the reference amplitude, per θ* of the file's grid and scheme.
+  at each level of the square wave (the worse of the two, worst run) relative to
+  the reference amplitude, per θ* of the file's grid and scheme.
 - Γ sweep: the file's Γ times each factor of a log grid (--factors), the same for
   every scheme; Monte Carlo (ideal, --runs runs, seed 0, RMS over the first 50 s);
   a plot of each scheme's RMS (mean over θ*) and Multi-AMC's wins against the factor.
@@ -35,6 +36,17 @@ SCHEMES = ("multi-amc", "amc", "appc")
 TAIL_S = 15.0
 
 
+def settled_windows(y_ref, tail: int) -> list[slice]:
+    """The last ``tail`` samples of the last stretch at each level of the square wave: where y has settled on
+    the high level and on the low one (one level's tail alone would not see an offset at the other: at the end of
+    a 300 s run of a 60 s period starting high, y_m = 0)."""
+    windows = []
+    for level in np.unique(y_ref):
+        end = int(np.flatnonzero(y_ref == level)[-1]) + 1
+        windows.append(slice(max(end - tail, 0), end))
+    return windows
+
+
 def theorem2(config, thetas, runs: int, duration: float) -> list[tuple]:
     """(θ*, scheme, worst tail RMS / amplitude, diverged runs) for the ideal case."""
     from dataclasses import replace
@@ -47,7 +59,8 @@ def theorem2(config, thetas, runs: int, duration: float) -> list[tuple]:
         points = np.repeat(config.points(thetas), runs, axis=0)
         seeds = [1000 * k + r for k in range(len(thetas)) for r in range(runs)]
         tr = simulate(long, scheme, points, ["ideal"] * len(points), seeds)
-        err = np.sqrt(np.mean((tr.y[:, -tail:] - tr.y_ref[:, -tail:]) ** 2, axis=1)) / amplitude
+        err = np.max([np.sqrt(np.mean((tr.y[:, w] - tr.y_ref[:, w]) ** 2, axis=1)) for w in settled_windows(
+            tr.y_ref[0], tail)], axis=0) / amplitude
         for k, theta in enumerate(thetas):
             chunk = slice(k * runs, (k + 1) * runs)
             rows.append((theta, scheme, float(np.max(err[chunk])), int(np.sum(tr.diverged[chunk]))))
@@ -78,8 +91,8 @@ def wins(table: dict) -> int:
 
 def theorem2_table(config, thetas, runs: int, long: float) -> list[str]:
     """The Theorem 2 section of the report."""
-    lines = [f"## Theorem 2: ideal case, {long:g} s runs, RMS of y - y_m over the last {TAIL_S:g} s "
-             f"(worst of {runs} runs) / amplitude", "",
+    lines = [f"## Theorem 2: ideal case, {long:g} s runs, RMS of y - y_m over the last {TAIL_S:g} s at each level "
+             f"of y_m (the worse, worst of {runs} runs) / amplitude", "",
              "| θ* | " + " | ".join(SCHEMES) + " |", "|---|" + "---|" * len(SCHEMES)]
     rows = theorem2(config, thetas, runs, long)
     for theta in thetas:

@@ -99,6 +99,21 @@ def test_lockstep_graph_equals_the_in_process_simulation_for_two_parameters(work
         assert np.array(rec["diagnostics"]).shape == (300, 2 + 12 + 12 * 2)
 
 
+@pytest.mark.parametrize("scheme", ["multi-amc", "appc"])
+def test_lockstep_graph_equals_the_in_process_simulation_behind_the_integrator(workspace, tmp_path, scheme):
+    """config/mass_spring.yaml: a plant without a pole at z = 1, the controller's integrator z/(z - 1) in the
+    controller node as in process (Ts = 0.05 s)."""
+    config, result = _run(workspace, ROOT / "config" / "mass_spring.yaml", tmp_path, scheme=scheme, duration=30.0)
+    assert config.integrator
+    ref = simulate(config, scheme, [config.theta], [config.case], [config.seed])
+    rec = result.recording.values
+    for topic, expected in (("y", ref.y[0]), ("u", ref.u[0]), ("theta_sigma", ref.theta_sigma[0])):
+        assert len(rec[topic]) == 600, topic
+        np.testing.assert_allclose(np.array(rec[topic]).reshape(expected.shape), expected, rtol=0, atol=1e-9,
+                                   err_msg=topic)
+    assert result.exit_codes == {"supervisor": 0, "controller": 0, "plant": 0}
+
+
 def test_realtime_mode_steps_on_the_wall_clock(workspace, default_config_path, tmp_path):
     config, result = _run(workspace, default_config_path, tmp_path, mode="realtime", duration=3.0)
     report = result.plant_report

@@ -164,14 +164,18 @@ def first_outside(polys, roots: np.ndarray, rho: float) -> int | None:
 def exact_closed_loop(family, theta, r, s, delay: int = 0) -> list[Fraction]:
     """``z^τ·D0(z, θ)·R + N0(z, θ)·S`` at one θ (p,), descending powers, in exact rationals: the stored floats of
     the family, θ, R and S are rational numbers, and the sums and products are formed without rounding (the
-    polynomial the certificates decide; :func:`~multiamc_core.design.closed_loop` is its float estimate)."""
+    polynomial the certificates decide; :func:`~multiamc_core.design.closed_loop` is its float estimate). For a
+    family behind an integrator (``family.integrated``), D0·(z - 1) and z·N0 are formed from the plant's."""
     theta = [Fraction(float(t)) for t in np.ravel(theta)]
+    plant = family.integrated or family  # behind an integrator: the plant's coefficients, times z - 1 and z exactly
 
     def affine(base, slopes):
         return [Fraction(float(c)) + sum((t * Fraction(float(row[i])) for t, row in zip(theta, slopes)), Fraction(0))
                 for i, c in enumerate(base)]
-    den = affine(family.den_base, family.den_slopes) + [Fraction(0)] * delay
-    return exact_add(exact_multiply(den, r), exact_multiply(affine(family.num_base, family.num_slopes), s))
+    den, num = affine(plant.den_base, plant.den_slopes), affine(plant.num_base, plant.num_slopes)
+    if family.integrated is not None:
+        den, num = exact_multiply(den, [1, -1]), num + [Fraction(0)]
+    return exact_add(exact_multiply(den + [Fraction(0)] * delay, r), exact_multiply(num, s))
 
 
 def exact_multiply(p, q) -> list[Fraction]:

@@ -75,6 +75,9 @@ FIELD_DESCRIPTIONS = {
     "bank.numerators.*": "S_i of candidate i (descending powers of z)",
     "bank.denominators.*": "R_i of candidate i, monic (descending powers of z)",
     "bank.accept_failed_checks": "run a bank that fails verification anyway",
+    "bank.integrator": "the controller integrates the candidates' blend, u = z/(z - 1)·Σ β_i u_i (the internal model "
+                       "of a constant y_m, for a plant without a pole at z = 1); the candidates are designed for "
+                       "the plant behind it (optional; default false)",
     "bank.printed_intervals.lower": "the paper's printed stability intervals, lower ends (for comparison only)",
     "bank.printed_intervals.upper": "the paper's printed stability intervals, upper ends (for comparison only)",
     "reference.low": "square-wave reference y_m, low level", "reference.high": "square-wave reference y_m, high level",
@@ -156,6 +159,7 @@ class Config:
     upper: np.ndarray
     bank: ControllerBank
     bank_design: str
+    integrator: bool  # the controller integrates the blend: u = z/(z - 1)·Σ β_i u_i (see loop_family)
     accept_failed_checks: bool
     printed_intervals: np.ndarray | None
     reference_low: float
@@ -190,7 +194,15 @@ class Config:
 
     @property
     def family(self) -> AffinePlantFamily:
+        """The plant's family (the estimators' model)."""
         return self.plant.family()
+
+    @property
+    def loop_family(self) -> AffinePlantFamily:
+        """The family the bank's candidates S_i/R_i close the loop around: the plant's, or with ``integrator``
+        the plant behind the controller's integrator z/(z - 1) (D0·(z - 1), z·N0)."""
+        family = self.plant.family()
+        return family.with_integrator() if self.integrator else family
 
     @property
     def parameter_count(self) -> int:
@@ -527,6 +539,10 @@ def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[st
     n = len(lower)
     _check_boxes(r, lower, upper, box_low, box_high)
 
+    integrator = r.get(g, "bank.integrator", False)
+    if not isinstance(integrator, bool):
+        r.fail("bank.integrator", f"must be true or false, got {integrator!r}")
+    loop_family = family.with_integrator() if integrator else family
     design = r.choice(g, "bank.design", ("pole_placement", "coefficients"))
     if design == "pole_placement":
         nominal = r.points(g, "bank.nominal", p, count=n)
@@ -534,7 +550,7 @@ def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[st
             if np.any(th < box_low) or np.any(th > box_high):
                 r.fail("bank.nominal", f"candidate {i + 1}: nominal θ = {point_value(th)} is outside Ω")
         pole = r.number(g, "bank.pole", rule="inside the unit circle (|pole| < 1)", check=lambda v: abs(v) < 1)
-        bank = design_bank(family, nominal, pole)
+        bank = design_bank(loop_family, nominal, pole)
     else:
         bank = _read_coefficient_bank(r, g, n)
     accept_failed = r.get(g, "bank.accept_failed_checks", False)
@@ -608,7 +624,7 @@ def parse_sections(sections: dict[str, dict], source: str, overrides: Mapping[st
 
     return Config(
         source=source, sample_time=ts, plant=plant, lower=lower, upper=upper, bank=bank, bank_design=design,
-        accept_failed_checks=accept_failed, printed_intervals=printed,
+        integrator=integrator, accept_failed_checks=accept_failed, printed_intervals=printed,
         appc_target_candidate=target_candidate, appc_target_theta=target_theta,
         reference_low=ref_low, reference_high=ref_high, reference_period=period, cases=cases,
         scheme=scheme, theta=theta, case=case, seed=seed, duration=duration,

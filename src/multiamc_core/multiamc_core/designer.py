@@ -299,8 +299,18 @@ def initial_index(family: AffinePlantFamily, bank: ControllerBank,
     return int(np.argmin(worst)), worst
 
 
+def needs_integrator(family: AffinePlantFamily, tolerance: float = 1e-9) -> bool:
+    """Does the plant lack a pole at z = 1 somewhere on Ω (D0(1, θ) ≠ 0 at a corner; it is affine in θ)? Then a
+    loop u = -(S/R)(y - y_m) with Schur R leaves a static error on a constant y_m, and the controller needs the
+    internal model z/(z - 1) (Config.integrator)."""
+    corners = box_vertices(family.lower, family.upper)
+    at_one = family.denominator(corners).sum(axis=-1)  # D0(1, θ): the sum of the coefficients
+    scale = np.abs(family.denominator(corners)).sum(axis=-1)
+    return bool(np.any(np.abs(at_one) > tolerance * scale))
+
+
 def regressor_gains(family: AffinePlantFamily, bank: ControllerBank, nominal, filter_poly, reference,
-                    rate: float = DEFAULT_RATE) -> np.ndarray:
+                    rate: float = DEFAULT_RATE, integrator: bool = False) -> np.ndarray:
     """The diagonal Γ: ``Γ_jj = rate / ms_j``, ms_j the mean square of the regressor φ_j.
 
     ms_j is the geometric mean over the candidates of φ_j's mean square over one
@@ -308,6 +318,8 @@ def regressor_gains(family: AffinePlantFamily, bank: ControllerBank, nominal, fi
     θ_i, where ``φ_j / y_m = S (N_j D0 − D_j N0) / (Λp · (D0 R + N0 S))``. With
     m_s² ≈ 1, Γ_jj φ_j² is then about ``rate`` on average: each parameter's error
     shrinks at about the same rate per sample, whatever the parameters' scales.
+    ``family`` is the plant's; with ``integrator`` the candidates S/R sit behind
+    z/(z - 1), so the controller is z·S / ((z - 1)·R) in that formula.
 
     Parameters
     ----------
@@ -318,12 +330,14 @@ def regressor_gains(family: AffinePlantFamily, bank: ControllerBank, nominal, fi
     signal = np.concatenate([np.full(int(half), high), np.full(int(half), low)] * 2)
     nominal = np.asarray(nominal, dtype=float)
     squares = np.empty((bank.size, family.parameter_count))
+    loop = family.with_integrator() if integrator else family
     for i in range(bank.size):
         d0, n0 = family.denominator(nominal[i:i + 1])[0], family.numerator(nominal[i:i + 1])[0]
         r, s = bank.denominators[i], bank.numerators[i]
-        den = multiply(filter_poly, closed_loop(family, nominal[i:i + 1], r, s)[0])
+        den = multiply(filter_poly, closed_loop(loop, nominal[i:i + 1], r, s)[0])
+        s_plant = np.append(s, 0.0) if integrator else s  # z·S
         for j in range(family.parameter_count):
-            num = multiply(s, multiply(family.num_slopes[j], d0) - multiply(family.den_slopes[j], n0))
+            num = multiply(s_plant, multiply(family.num_slopes[j], d0) - multiply(family.den_slopes[j], n0))
             phi = lfilter(pad_left(num, den.size), den, signal)
             squares[i, j] = np.mean(phi[len(phi) // 2:] ** 2)  # the second period: past the start from rest
     with np.errstate(divide="ignore"):

@@ -116,6 +116,20 @@ class AffinePlantFamily:
     names: tuple[str, ...]
     units: tuple[str, ...]
     output_unit: str = ""
+    integrated: AffinePlantFamily | None = None  # set by with_integrator: the plant family it was made from
+
+    def with_integrator(self) -> AffinePlantFamily:
+        """The family a bank sees behind the controller's integrator z/(z - 1), the internal model of a constant
+        y_m: D0·(z - 1) and z·N0, affine in θ as before and one order higher. Its coefficients are floats (the
+        products D_j·(z - 1) rounded); ``integrated`` keeps the plant family, from which the certificates form
+        the loops exactly."""
+        den = np.vstack([self.den_base, self.den_slopes])
+        num = np.vstack([self.num_base, self.num_slopes])
+        zero = np.zeros((len(den), 1))
+        den = np.concatenate([den, zero], axis=1) - np.concatenate([zero, den], axis=1)  # D_j·z - D_j
+        num = np.concatenate([num, zero], axis=1)  # N_j·z: N0's leading 0 stays, so it is strictly proper
+        return AffinePlantFamily(den[0], den[1:], num[0], num[1:], self.lower, self.upper, self.names, self.units,
+                                 self.output_unit, self)
 
     @property
     def order(self) -> int:

@@ -9,8 +9,27 @@ from .family import AffinePlantFamily, format_box, format_point
 from .filters import DirectFormFilter, FilterBank, OneRunFilterBank
 
 
+class Integrator:
+    """u(k) = u(k-1) + v(k): z/(z - 1), the internal model of a constant y_m, after the controller's output v (B,);
+    one IEEE addition a step, so a batch and one run (:meth:`add_float`) give the same bits."""
+
+    def __init__(self, batch: int):
+        self._u = np.zeros(batch)
+
+    def reset(self) -> None:
+        self._u = np.zeros(self._u.shape)
+
+    def add(self, v) -> np.ndarray:
+        self._u = self._u + v
+        return self._u
+
+    def value(self, run: int) -> float:
+        return float(self._u[run])
+
+
 class MixingMulticontroller:
-    """Output blending ``u = Σ β_i u_i``, ``u_i = -C_i(z) e`` (docs/algorithm.md §6).
+    """Output blending ``u = Σ β_i u_i``, ``u_i = -C_i(z) e`` (docs/algorithm.md §6); with ``integrator``,
+    ``u = z/(z - 1)·Σ β_i u_i`` (the candidates then see the plant behind the integrator, Config.loop_family).
 
     Every candidate runs all the time on the same error e = y - y_m and keeps
     its own state (its own past u_i). The command is β, shape (B, N).
@@ -18,12 +37,15 @@ class MixingMulticontroller:
 
     command = "beta"
 
-    def __init__(self, bank: ControllerBank, batch: int):
+    def __init__(self, bank: ControllerBank, batch: int, integrator: bool = False):
         self._candidates = FilterBank(bank.numerators, bank.denominators, batch)
+        self._integrator = Integrator(batch) if integrator else None
 
     def reset(self) -> None:
-        """Every candidate at rest."""
+        """Every candidate at rest, the integrator at 0."""
         self._candidates.reset()
+        if self._integrator is not None:
+            self._integrator.reset()
 
     def step(self, error, beta) -> np.ndarray:
         """u(k) from e(k) (B,) and β(k) (B, N)."""
@@ -36,11 +58,13 @@ class MixingMulticontroller:
 
     def complete(self, prepared, beta) -> np.ndarray:
         """u(k) from :meth:`prepare`'s u_i(k) and β(k) (B, N)."""
-        return -ordered_dot(beta, prepared)
+        v = -ordered_dot(beta, prepared)
+        return v if self._integrator is None else self._integrator.add(v)
 
     def one_run(self, run: int = 0) -> OneRunMixing:
         """Run ``run`` of this bank, from its current state, in Python floats (a node's single run)."""
-        return OneRunMixing(self._candidates.one_run(run))
+        held = None if self._integrator is None else self._integrator.value(run)
+        return OneRunMixing(self._candidates.one_run(run), held)
 
 
 class OneRunMixing:
@@ -51,20 +75,27 @@ class OneRunMixing:
 
     command = "beta"
 
-    def __init__(self, candidates: OneRunFilterBank):
+    def __init__(self, candidates: OneRunFilterBank, integrated: float | None = None):
         self._candidates = candidates
+        self._u = integrated  # the integrator's u(k-1); None: no integrator
 
     def prepare(self, error: float) -> list[float]:
         """Every candidate's u_i(k) from e(k)."""
         return self._candidates.step([error] * self._candidates.size)
 
     def complete(self, prepared, beta) -> float:
-        """u(k) = -Σ β_i u_i, added left to right, from :meth:`prepare`'s u_i(k) and β(k) (N floats)."""
-        return -ordered_dot_of_floats(beta, prepared)
+        """u(k) = -Σ β_i u_i, added left to right, from :meth:`prepare`'s u_i(k) and β(k) (N floats); with the
+        integrator, that plus u(k-1)."""
+        v = -ordered_dot_of_floats(beta, prepared)
+        if self._u is None:
+            return v
+        self._u = self._u + v
+        return self._u
 
 
 class PolePlacementController:
-    """Adaptive pole placement: ``R(θ̂) u = -S(θ̂) e`` with D0(θ̂)R + N0(θ̂)S = χ (docs/algorithm.md §8).
+    """Adaptive pole placement: ``R(θ̂) u = -S(θ̂) e`` with D0(θ̂)R + N0(θ̂)S = χ (docs/algorithm.md §8); with
+    ``integrator``, ``family`` is the plant behind it (Config.loop_family) and u is integrated as the mixing bank's.
 
     Re-solved every step; the state is past u and past e, so the law stays
     well defined while its coefficients change. The command is θ̂, shape (B, p).
@@ -81,8 +112,9 @@ class PolePlacementController:
 
     command = "theta_sigma"
 
-    def __init__(self, family: AffinePlantFamily, target, batch: int, grid=None):
+    def __init__(self, family: AffinePlantFamily, target, batch: int, grid=None, integrator: bool = False):
         target = np.asarray(target, dtype=float)
+        self._integrator = Integrator(batch) if integrator else None
         p = family.parameter_count
         self._p, self._batch = p, batch
         self._lower, self._upper = family.lower, family.upper
@@ -112,6 +144,8 @@ class PolePlacementController:
 
     def reset(self) -> None:
         self._law.reset()
+        if self._integrator is not None:
+            self._integrator.reset()
 
     def step(self, error, theta_hat) -> np.ndarray:
         """u(k) from e(k) (B,) and θ̂(k) (B, p)."""
@@ -130,7 +164,8 @@ class PolePlacementController:
         matrix, rhs = self._system(theta_hat)
         r, s = solve_sylvester(matrix, rhs, self._degree)
         self._law.set_coefficients(s, r)
-        return -self._law.step(error)
+        v = -self._law.step(error)
+        return v if self._integrator is None else self._integrator.add(v)
 
     def one_run(self) -> OneRunPolePlacement:
         """This controller of one run with floats in and out, as a node uses it."""

@@ -49,15 +49,17 @@ def appc_target(config: Config) -> np.ndarray:
     """χ = D0(θ_t)R_t + N0(θ_t)S_t: the target candidate's nominal closed loop."""
     i = config.appc_target_candidate
     bank = config.bank
-    return closed_loop(config.family, config.appc_target_theta[None], bank.denominators[i], bank.numerators[i])[0]
+    return closed_loop(config.loop_family, config.appc_target_theta[None], bank.denominators[i],
+                       bank.numerators[i])[0]
 
 
 def build_controller(config: Config, scheme: str, batch: int):
     """The controller of ``scheme``: the mixing bank, or APPC."""
     if scheme == "appc":
-        return PolePlacementController(config.family, appc_target(config), batch, config.grid_points or None)
+        return PolePlacementController(config.loop_family, appc_target(config), batch, config.grid_points or None,
+                                       config.integrator)
     if scheme in ("multi-amc", "amc"):
-        return MixingMulticontroller(config.bank, batch)
+        return MixingMulticontroller(config.bank, batch, config.integrator)
     raise ValueError(f"unknown scheme {scheme!r}")
 
 

@@ -83,7 +83,7 @@ def blended_max_root(config: Config, theta, delay: int = 0) -> np.ndarray:
     worst = np.empty(len(theta))
     for pattern in np.unique(active, axis=0):
         rows = np.all(active == pattern, axis=1)
-        poly = blended_closed_loop(config.family, config.bank, theta[rows], beta[rows], np.flatnonzero(pattern),
+        poly = blended_closed_loop(config.loop_family, config.bank, theta[rows], beta[rows], np.flatnonzero(pattern),
                                    delay)
         worst[rows] = max_root_modulus(poly)
     return worst
@@ -197,7 +197,7 @@ def verify_bank(config: Config, delay: int = 0, margin: float = 1.0, region=None
     progress : callable, optional
         Called as ``progress(done, total)`` after each candidate.
     """
-    family, bank = config.family, config.bank
+    family, bank = config.loop_family, config.bank
     p = config.parameter_count
     low, high = (family.lower, family.upper) if region is None else (np.asarray(b, dtype=float) for b in region)
     region_grid = box_grid(low, high, grid_points(config, low, high)).reshape(-1, p)
@@ -266,7 +266,7 @@ class StartupCheck(_BankWide):
 
 def startup_check(config: Config, delay: int = 0) -> StartupCheck:
     """The cheap gate of every start (see the module docstring): certificates at radius 1, R_i, cover, C2."""
-    family, bank = config.family, config.bank
+    family, bank = config.loop_family, config.bank
     unproven = []
     for i in range(bank.size):
         ok, witness = prove(family, bank.denominators[i], bank.numerators[i], config.lower[i], config.upper[i], 1.0,

@@ -137,6 +137,9 @@ def main(argv=None) -> int:
     if args.pole is not None and not 0 <= args.pole < args.margin:
         _cli.fail(f"--pole must be in [0, --margin), got {args.pole:g}")
     poles = designer.POLES if args.pole is None else (args.pole,)
+    if os.path.exists(args.out) and os.path.samefile(args.out, args.input):
+        _cli.fail(f"--out {args.out} is INPUT itself: the designed file would replace the hand-written one; name "
+                  f"another file")
     out = _cli.require_output_file(args.out, "--out")
 
     from multiamc_core.config import ConfigError, load_sections, parse_plant

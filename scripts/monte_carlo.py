@@ -179,7 +179,7 @@ def main(argv=None) -> int:
                         help="runs simulated together (default 4096; memory grows with it, the numbers do not change)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--accept-failed-checks", action="store_true",
-                        help="run even if the bank fails scripts/verify_bank.py")
+                        help="run even if the bank fails the start-up check (the proofs of scripts/verify_bank.py, without its grids)")
     args = parser.parse_args(argv)
     if args.runs < 1:
         _cli.fail("--runs must be >= 1")

@@ -43,7 +43,7 @@ def scenario_parser(description: str) -> argparse.ArgumentParser:
     parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
                         help="override any field of the file, e.g. sample_time:=0.05 (repeatable)")
     parser.add_argument("--accept-failed-checks", action="store_true",
-                        help="run even if the bank fails scripts/verify_bank.py")
+                        help="run even if the bank fails the start-up check (the proofs of scripts/verify_bank.py, without its grids)")
     return parser
 
 

@@ -254,6 +254,7 @@ def certify(family, r, s, lower, upper, requested: float = 1.0, delays=(0,), tol
     tolerance : float
         Width of the final bisection bracket.
     """
+    _check_box(lower, upper)
     vertices = box_vertices(lower, upper)
     loops = _vertex_loops(family, vertices, r, s, delays)
     vertex_roots = [roots for _, _, roots in loops]
@@ -290,6 +291,13 @@ def certify(family, r, s, lower, upper, requested: float = 1.0, delays=(0,), tol
     return Certificate(margin, np.asarray(witness, dtype=float), root, requested, True)
 
 
+def _check_box(lower, upper) -> None:
+    """A box is [lower, upper] with lower <= upper in every coordinate (equal: a face, a point)."""
+    if np.any(np.asarray(lower, dtype=float) > np.asarray(upper, dtype=float)):
+        raise ValueError(f"a box needs lower <= upper in every coordinate, got {list(np.ravel(lower))} and "
+                         f"{list(np.ravel(upper))}")
+
+
 def _vertex_loops(family, vertices: np.ndarray, r, s, delays) -> list[tuple]:
     """For each delay: (the exact vertex polynomials, their floats, their float max|root|)."""
     out = []
@@ -311,6 +319,7 @@ def _prove_loops(loops, vertices, rho: float):
 def prove(family, r, s, lower, upper, rho: float, delays=(0,)) -> tuple[bool, np.ndarray | None]:
     """Is every root of the candidate's loop in |z| < ρ for every θ of the box and every delay? (True, None)
     or (False, a witness θ). One radius, no bisection (the designer's test); the degree must be constant."""
+    _check_box(lower, upper)
     vertices = box_vertices(lower, upper)
     loops = _vertex_loops(family, vertices, r, s, delays)
     leads = [p[0] for p in loops[0][0]]  # the same for every delay

@@ -75,6 +75,13 @@ def test_a_vertex_is_decided_exactly_not_by_the_solvers_roots():
     assert first_outside(on, np.array([rho - 1e-3]), rho) == 0
 
 
+def test_an_inverted_box_is_refused():
+    family = _pocket_family()
+    for check in (certify, lambda *args: prove(*args, 1.0)):
+        with pytest.raises(ValueError, match="lower <= upper"):
+            check(family, np.array([1.0]), np.array([0.0]), [0.4], [0.3])
+
+
 def test_box_edges_join_corners_that_differ_in_one_coordinate():
     corners = box_vertices([0, 0, 0], [1, 2, 3])
     edges = box_edges(3)

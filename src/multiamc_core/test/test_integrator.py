@@ -123,3 +123,12 @@ def test_the_shipped_file_is_the_designers_output(tmp_path):
                            "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert out.read_text().splitlines()[1:] == SHIPPED.read_text().splitlines()[1:]  # line 1 names --out
+
+
+def test_the_designer_refuses_to_write_over_its_input(tmp_path):
+    mine = tmp_path / "plant.yaml"
+    mine.write_text(INPUT.read_text())
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "design_bank.py"), str(mine), "--out",
+                           str(tmp_path / "." / "plant.yaml")], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert done.returncode == 2 and "is INPUT itself" in done.stderr and "Traceback" not in done.stderr
+    assert mine.read_text() == INPUT.read_text()

@@ -152,14 +152,9 @@ def test_a_y_history_of_the_wrong_length_is_refused_and_the_run_goes_on_as_witho
     np.testing.assert_array_equal(np.array(peers.got["diagnostics"])[:, 0], np.arange(20))
 
 
-@pytest.mark.parametrize("mode, clock, warned", [
-    ("lockstep", False, "lock-step, but no clock has come on /clock by y's step 20: is the plant running with "
-                        "mode:=realtime?"),
-    ("lockstep", True, None),
-    ("realtime", True, f"real time, but {NS}/plant publishes /clock: if that is the plant in lock-step, start "
-                       "every node with the same mode"),
-    ("realtime", False, None)])
-def test_a_plant_in_the_other_mode_is_warned_of_once(ros, capfd, mode, clock, warned):
+@pytest.mark.parametrize("mode, clock", [("lockstep", False), ("lockstep", True), ("realtime", True),
+                                         ("realtime", False)])
+def test_a_plant_in_the_other_mode_is_warned_of_once(ros, capfd, mode, clock):
     """Nodes started by hand with different modes: a lock-step supervisor that gets no clock, or a real-time one
     beside a clock's publisher, says so once, at y's step 20; a plant in its own mode goes unremarked."""
     from rosgraph_msgs.msg import Clock
@@ -182,6 +177,10 @@ def test_a_plant_in_the_other_mode_is_warned_of_once(ros, capfd, mode, clock, wa
         assert spin_until(nodes, lambda: len(peers.got["beta"]) == k + 1)
     logged = capfd.readouterr().err
     assert supervisor.outcome is None
+    warned = {("lockstep", False): "lock-step, but no clock has come on /clock by y's step 20: is the plant running "
+                                   "with mode:=realtime?",
+              ("realtime", True): f"real time, but {NS}/plant publishes /clock: if that is the plant in lock-step, "
+                                  "start every node with the same mode"}.get((mode, clock))
     if warned is None:
         assert "same mode" not in logged, logged
     else:

@@ -51,6 +51,15 @@ def _theta_cell(theta, width: int) -> str:
     return f"{'(' + ', '.join(f'{v:g}' for v in theta) + ')':>{width}}"
 
 
+def identical_cases(rows, runs: int) -> list[str]:
+    """The cases in which, with more than one run, every row's runs gave the same RMS (no randomness: a plant that
+    starts at rest, with no noise)."""
+    if runs < 2:
+        return []
+    cases = dict.fromkeys(r.case for r in rows)
+    return [c for c in cases if all(len({v for v in r.rms_runs if v is not None}) <= 1 for r in rows if r.case == c)]
+
+
 def format_table(rows, case: str) -> str:
     """One table in the paper's layout, ours (mean and 95 % t-interval) beside the paper's (θ* a tuple when p >= 2).
 
@@ -246,6 +255,11 @@ def main(argv=None) -> int:
     print("95 % CI: Student-t interval of the mean over the runs that did not diverge, its lower end clipped at 0 "
           "(an RMS or a time is never negative) and a convergence time's upper end at the run's length (a run that "
           "never settles counts it); 'in': the paper's mean lies inside it")
+    alike = identical_cases(rows, args.runs)
+    if alike:
+        print(f"the {' and '.join(alike)} case{'s' if len(alike) > 1 else ''}: every run of a row is the same run "
+              f"(nothing in it is random for this plant, e.g. one that starts at rest, with no noise), so its "
+              f"interval has no width")
     sys.stdout.flush()
     status = 0
     if args.json:

@@ -158,3 +158,17 @@ def test_drift_mechanism_another_run_needs_output(tmp_path):
     assert hashlib.sha256(figure.read_bytes()).hexdigest() == before
     help_text = script("drift_mechanism.py", "--help", scripts=copy / "scripts").stdout
     assert "any other run needs --output" in " ".join(help_text.split())
+
+
+# --- monte_carlo: a case whose runs are all one run says why its intervals have no width --------------------------
+
+def test_a_case_without_randomness_is_named_below_the_table():
+    """config/mass_spring.yaml starts at rest: its ideal case's runs are identical. The two carts' are not."""
+    at_rest = script("monte_carlo.py", "--config", ROOT / "config" / "mass_spring.yaml", "--runs", "2", "--thetas",
+                     "7", "--schemes", "multi-amc", "--no-progress")
+    assert at_rest.returncode == 0, at_rest.stderr
+    assert "the ideal case: every run of a row is the same run" in at_rest.stdout
+    assert "noisy case: every run" not in at_rest.stdout and "cases:" not in at_rest.stdout
+    random = script("monte_carlo.py", *FAST)
+    assert random.returncode == 0, random.stderr
+    assert "every run of a row is the same run" not in random.stdout

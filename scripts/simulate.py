@@ -59,7 +59,7 @@ def scenario_overrides(args) -> dict:
 def format_metrics(config, metrics: dict, seed: str | None = None) -> str:
     """One-screen summary of a run's metrics.
 
-    For p = 1 θ* carries its unit and θσ is one number; for p ≥ 2 both are
+    For p = 1 θ* and θσ are one number each, with the parameter's unit; for p ≥ 2 both are
     tuples in the order of the config's parameters, named (with their units)
     on a line of their own. ``seed``: what the header gives as the seed
     (default the config's; a Monte Carlo run's: its base seed and run).
@@ -68,7 +68,8 @@ def format_metrics(config, metrics: dict, seed: str | None = None) -> str:
         return "n/a" if value is None or value != value else f"{value:.4g}{unit}"
     diverged = metrics["diverged"]
     final = metrics.get("final_theta_sigma")
-    final = "(" + ", ".join(show(v) for v in final) + ")" if isinstance(final, (list, tuple)) else show(final)
+    final = ("(" + ", ".join(show(v) for v in final) + ")" if isinstance(final, (list, tuple))
+             else show(final, _cli.unit(config.parameter_units[0])))
     lines = [
         f"scheme {config.scheme}, θ* = {_theta(config)}, case {config.case}, "
         f"seed {config.seed if seed is None else seed}, "
@@ -89,7 +90,7 @@ def format_metrics(config, metrics: dict, seed: str | None = None) -> str:
 def _theta(config) -> str:
     """θ* with its unit for one parameter, as a tuple for several."""
     if config.parameter_count == 1:
-        return f"{config.theta[0]:g} {config.parameter_units[0]}"
+        return f"{config.theta[0]:g}{_cli.unit(config.parameter_units[0])}"
     return "(" + ", ".join(f"{v:g}" for v in config.theta) + ")"
 
 

@@ -216,7 +216,7 @@ def test_format_metrics_p1_unchanged_and_p2_tuples():
                    "  RMS of y - y_m over the first 50 s : 0.6055 m\n"
                    "  convergence to final controller    : 1.3 s\n"
                    "  switches of σ                      : 1\n"
-                   "  final σ, θσ                        : 1, 0.05\n"
+                   "  final σ, θσ                        : 1, 0.05 N/m\n"
                    "  diverged                           : no")
     two = format_metrics(load_config(CONFIG_P2), {**metrics, "final_theta_sigma": [0.37501, None]})
     assert two.splitlines()[0] == "scheme multi-amc, θ* = (0.375, 0.125), case ideal, seed 0, 1000 steps of 0.1 s"

@@ -45,7 +45,7 @@ def summary(folder: Path) -> dict:
 #: Graph C's steps (Ts = 0.1 s): enough that the stranger, which starts publishing once C's y has come 20 times
 #: and its new publishers have matched, sends all 40 before C's lock-step run ends (300 steps, about 1 s, lost
 #: that race now and then)
-C_STEPS = 800
+C_STEPS = 3000  # 300 s of sim time: the stranger must join while C runs (at 1,000 steps/s idle, 3 s)
 CLOCK_STRANGER = textwrap.dedent("""
     import sys
     import rclpy

@@ -5,6 +5,7 @@
 # i0 = 6: the smallest worst max|root| over Ω (1.0357); AMC's θ(0) and APPC's target at C6's nominal point.
 # Γ_jj = 0.05 / (mean square of φ_j over a reference period, geometric mean over the candidates).
 # Monte Carlo θ*: Ω's corners (physical ones) and the centres of the overlaps. See docs/bank_design.md.
+# Not certified: the noisy case has an input delay of 1 sample, which this bank is not certified for (design with --delay 1; verify_bank.py --delay 1 checks it).
 /**:
   ros__parameters:
     sample_time: 0.1

@@ -16,9 +16,14 @@ ROOT = Path(__file__).resolve().parent.parent
 VENV = ROOT / ".venv"
 
 
+#: What the scripts import: all of them there means this interpreter is set up (a venv, or a system ROS 2 with the
+#: packages installed); the project's own on PYTHONPATH alone does not.
+NEEDED = ("multiamc_core", "numpy", "scipy", "yaml", "mcap", "rosbags", "matplotlib")
+
+
 def use_project_python() -> None:
     """Return if this interpreter has the project's packages; else exec the script with the virtualenv's."""
-    if importlib.util.find_spec("multiamc_core") is not None:
+    if all(importlib.util.find_spec(name) is not None for name in NEEDED):
         return
     python = VENV / "bin" / "python"
     if python.exists() and Path(sys.prefix).resolve() != VENV.resolve():

@@ -116,8 +116,8 @@ def main(argv=None) -> int:
                         help="use this design pole only (default: the slowest of 0.85, 0.8, ..., 0.4 that succeeds)")
     parser.add_argument("--integrator", choices=("auto", "on", "off"), default="auto",
                         help="the controller's integrator z/(z - 1), the internal model of a constant y_m "
-                             "(bank.integrator): auto (default) adds it where the plant has no pole at z = 1 "
-                             "somewhere on Ω, so that y tracks y_m's levels without a static error; off leaves it "
+                             "(bank.integrator): auto (default) adds it unless the plant has a pole at z = 1 for "
+                             "every θ in Ω, so that y tracks y_m's levels without a static error; off leaves it "
                              "out (regulation, or an offset accepted)")
     parser.add_argument("--out", required=True, metavar="NEW.yaml", help="the scenario file to write")
     args = parser.parse_args(argv)
@@ -149,10 +149,8 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         _cli.fail(str(exc))
     family = plant.family()
-    args.with_integrator = args.integrator == "on" or (args.integrator == "auto" and designer.needs_integrator(family))
+    args.with_integrator = _integrator_choice(args, family)
     if args.with_integrator:
-        print("design: the plant has no pole at z = 1 on all of Ω: the candidates are designed behind the "
-              "controller's integrator z/(z - 1) (bank.integrator: true)", file=sys.stderr)
         family = family.with_integrator()
     delays = (0, args.delay) if args.delay else (0,)
     started = time.perf_counter()
@@ -176,6 +174,36 @@ def main(argv=None) -> int:
           f"{min(c.margin for c in result.certificates):.4f}..{max(c.margin for c in result.certificates):.4f} "
           f"(<= {args.margin:g}, delays {', '.join(map(str, delays))}), {time.perf_counter() - started:.1f} s")
     return 0
+
+
+def _integrator_choice(args, family) -> bool:
+    """Whether the candidates are designed behind the controller's integrator (--integrator; auto: where the plant
+    has no pole at z = 1 somewhere on Ω); says why on stderr, and refuses a plant zero at z = 1 with it (P5)."""
+    from multiamc_core.designer import without_pole_at_one
+    from multiamc_core.family import format_point
+    corner = without_pole_at_one(family)
+    where = "" if corner is None else f"at θ = {corner[0]:g}" if corner.size == 1 else f"at θ = {format_point(corner)}"
+    chosen = args.integrator == "on" or (args.integrator == "auto" and corner is not None)
+    if chosen and corner is None:
+        args.integrator_reason = "forced by --integrator on: the plant has a pole at z = 1 for every θ in Ω already"
+    elif chosen:
+        args.integrator_reason = f"as the plant has no pole at z = 1 {where}"
+    if chosen:
+        zero = family.numerator_zero_at_one()
+        if zero is not None:
+            at = f"{zero[0]:g}" if zero.size == 1 else format_point(zero)
+            _cli.fail(f"{args.input}: the plant has a zero at z = 1 at θ = {at} (N0(1, θ) = 0), which "
+                      f"cancels the controller's integrator z/(z - 1) there, so y cannot track y_m's levels "
+                      f"(assumption P5); narrow Ω, or use --integrator off and accept an offset", code=1)
+        print(f"design: the candidates are designed behind the controller's integrator z/(z - 1), "
+              f"{args.integrator_reason} (bank.integrator: true)", file=sys.stderr)
+    elif corner is not None:
+        print(f"design: warning: --integrator off, and the plant has no pole at z = 1 {where}: y will settle off "
+              f"y_m's levels (a static error; regulation to 0 is not affected)", file=sys.stderr)
+    else:
+        print("design: no integrator: the plant has a pole at z = 1 for every θ in Ω, so y tracks y_m's levels "
+              "without one", file=sys.stderr)
+    return chosen
 
 
 def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
@@ -217,6 +245,7 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
     command = " ".join(["scripts/design_bank.py"] + [shlex.quote(a) for a in (args.input, "--margin", f"{args.margin:g}")]
                        + (["--delay", str(args.delay)] if args.delay else [])
                        + (["--pole", f"{args.pole:g}"] if args.pole is not None else [])
+                       + (["--integrator", args.integrator] if args.integrator != "auto" else [])
                        + ["--candidates-max", str(args.candidates_max), "--overlap", f"{overlap:g}",
                           "--rate", f"{rate:g}", "--out", shlex.quote(args.out)])
     header = [
@@ -224,8 +253,8 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
         f"# from {args.input}'s plant family, Ω = {format_box(family.lower, family.upper)}.",
         f"# {result.size} candidates by pole placement at (z - {result.pole:g})^{2 * loop.order - 1} at their nominal "
         f"points (poles tried: {'; '.join(f'{q:g}: {why}' for q, why in result.poles_tried)})"
-        + ("; behind the controller's integrator z/(z - 1), as the plant has no pole at z = 1 on all of Ω."
-           if args.with_integrator else "."),
+        + (f"; behind the controller's integrator z/(z - 1), {args.integrator_reason}." if args.with_integrator
+           else "."),
         f"# Certified margins (edge theorem: every root of every loop on Ω_i in |z| <= ρ_i, input delays "
         f"{', '.join(map(str, delays))} samples): {margins}.",
         f"# i0 = {i0 + 1}: the smallest worst max|root| over Ω ({worst[i0]:.4f}); AMC's θ(0) and APPC's target at "
@@ -233,6 +262,15 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
         f"# Γ_jj = {rate:g} / (mean square of φ_j over a reference period, geometric mean over the candidates).",
         "# Monte Carlo θ*: Ω's corners (physical ones) and the centres of the overlaps. See docs/bank_design.md.",
     ]
+    uncertified = {name: int(case["input_delay"]) for name, case in shared["cases"].items()
+                   if int(case["input_delay"]) not in delays}
+    for name, tau in uncertified.items():
+        line = (f"the {name} case has an input delay of {tau} sample{'s' if tau != 1 else ''}, which this bank is not "
+                f"certified for (design with --delay {tau}; verify_bank.py --delay {tau} checks it)")
+        header.append(f"# Not certified: {line}.")
+        if not getattr(args, "warned_delay", False):
+            print(f"design: warning: {line}", file=sys.stderr)
+    args.warned_delay = True
     text = "\n".join(header) + "\n" + _yaml(merged)
     try:
         config = parse_config(text, str(args.out))

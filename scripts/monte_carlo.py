@@ -52,12 +52,17 @@ def _theta_cell(theta, width: int) -> str:
 
 
 def identical_cases(rows, runs: int) -> list[str]:
-    """The cases in which, with more than one run, every row's runs gave the same RMS (no randomness: a plant that
-    starts at rest, with no noise)."""
+    """The cases in which every row with two or more runs that did not diverge gave them all the same RMS (no
+    randomness: a plant that starts at rest, with no noise)."""
     if runs < 2:
         return []
-    cases = dict.fromkeys(r.case for r in rows)
-    return [c for c in cases if all(len({v for v in r.rms_runs if v is not None}) <= 1 for r in rows if r.case == c)]
+    out = []
+    for case in dict.fromkeys(r.case for r in rows):
+        finite = [[v for v in r.rms_runs if v is not None] for r in rows if r.case == case]
+        decided = [values for values in finite if len(values) >= 2]  # a row with fewer than two runs says nothing
+        if decided and all(len(set(values)) == 1 for values in decided):
+            out.append(case)
+    return out
 
 
 def format_table(rows, case: str) -> str:

@@ -172,3 +172,13 @@ def test_a_case_without_randomness_is_named_below_the_table():
     random = script("monte_carlo.py", *FAST)
     assert random.returncode == 0, random.stderr
     assert "every run of a row is the same run" not in random.stdout
+
+
+def test_rows_whose_runs_all_diverged_do_not_make_a_case_look_deterministic():
+    from types import SimpleNamespace as Row
+    sys.path.insert(0, str(SCRIPTS))
+    from monte_carlo import identical_cases
+    diverged, spread, same = [None, None, None], [1.0, 2.0, 3.0], [1.5, 1.5, 1.5]
+    assert identical_cases([Row(case="noisy", rms_runs=diverged), Row(case="noisy", rms_runs=spread)], 3) == []
+    assert identical_cases([Row(case="noisy", rms_runs=diverged)], 3) == []  # nothing to judge by
+    assert identical_cases([Row(case="ideal", rms_runs=same), Row(case="ideal", rms_runs=diverged)], 3) == ["ideal"]

@@ -42,3 +42,13 @@ def test_without_a_virtualenv_it_says_how_to_make_one(base_python, tmp_path):
     done = subprocess.run([base_python, str(tool)], capture_output=True, text=True, env=bare_env(), timeout=60)
     assert done.returncode == 2 and done.stdout == "", done
     assert "./scripts/bootstrap" in done.stderr and "tool.py" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_the_projects_sources_on_pythonpath_alone_do_not_keep_another_python(base_python):
+    """PYTHONPATH with src/* gives the base python multiamc_core but none of the libraries (mcap, ...): the script
+    still runs again with the virtualenv's python, instead of an ImportError's traceback later."""
+    env = {**bare_env(), "PYTHONPATH": os.pathsep.join(str(p) for p in sorted((ROOT / "src").iterdir()) if p.is_dir())}
+    done = subprocess.run([base_python, str(ROOT / "scripts" / "analyze_bag.py"), "/nonexistent"], capture_output=True,
+                          text=True, env=env, timeout=120)  # it reads bags: mcap
+    assert "Traceback" not in done.stderr, done.stderr
+    assert done.returncode == 1 and "error: /nonexistent: no such file or directory" in done.stderr

@@ -3,7 +3,7 @@
 # Euler at Ts = 0.05 s: D0(z, θ) = (z - 1)² + (b/m)·Ts·(z - 1) + θ·Ts² = z² - 1.99 z + 0.99 + 0.0025 θ,
 # N0 = Ts²/m = 0.00125 (y in m, u in N). D0(1, θ) = 0.0025 θ ≠ 0: no pole at z = 1, so the designer puts the
 # integrator z/(z - 1) into the controller (bank.integrator: true).
-#   .venv/bin/python scripts/design_bank.py docs/examples/mass_spring_plant.yaml --out config/mass_spring.yaml
+#   .venv/bin/python scripts/design_bank.py docs/examples/mass_spring_plant.yaml --delay 1 --out config/mass_spring.yaml
 /**:
   ros__parameters:
     sample_time: 0.05

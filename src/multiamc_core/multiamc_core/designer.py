@@ -299,14 +299,21 @@ def initial_index(family: AffinePlantFamily, bank: ControllerBank,
     return int(np.argmin(worst)), worst
 
 
-def needs_integrator(family: AffinePlantFamily, tolerance: float = 1e-9) -> bool:
-    """Does the plant lack a pole at z = 1 somewhere on Ω (D0(1, θ) ≠ 0 at a corner; it is affine in θ)? Then a
-    loop u = -(S/R)(y - y_m) with Schur R leaves a static error on a constant y_m, and the controller needs the
+def without_pole_at_one(family: AffinePlantFamily, tolerance: float = 1e-9) -> np.ndarray | None:
+    """A corner of Ω where the plant has no pole at z = 1 (D0(1, θ) ≠ 0, beyond rounding), or None when it has
+    one for every θ (D0(1, θ) is affine in θ: zero at every corner means zero on Ω). Then a loop
+    u = -(S/R)(y - y_m) with Schur R leaves a static error on a constant y_m, and the controller needs the
     internal model z/(z - 1) (Config.integrator)."""
     corners = box_vertices(family.lower, family.upper)
-    at_one = family.denominator(corners).sum(axis=-1)  # D0(1, θ): the sum of the coefficients
+    at_one = family.at_one(corners)[0]
     scale = np.abs(family.denominator(corners)).sum(axis=-1)
-    return bool(np.any(np.abs(at_one) > tolerance * scale))
+    outside = np.flatnonzero(np.abs(at_one) > tolerance * scale)
+    return corners[outside[np.argmax(np.abs(at_one[outside]))]] if outside.size else None
+
+
+def needs_integrator(family: AffinePlantFamily) -> bool:
+    """Does the plant lack a pole at z = 1 somewhere on Ω (:func:`without_pole_at_one`)?"""
+    return without_pole_at_one(family) is not None
 
 
 def regressor_gains(family: AffinePlantFamily, bank: ControllerBank, nominal, filter_poly, reference,

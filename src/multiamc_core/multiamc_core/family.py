@@ -118,6 +118,24 @@ class AffinePlantFamily:
     output_unit: str = ""
     integrated: AffinePlantFamily | None = None  # set by with_integrator: the plant family it was made from
 
+    def at_one(self, theta) -> tuple[np.ndarray, np.ndarray]:
+        """D0(1, θ) and N0(1, θ) for θ of shape (..., p): the plant's static parts (a pole, a zero at z = 1 where
+        they vanish)."""
+        return self.denominator(theta).sum(axis=-1), self.numerator(theta).sum(axis=-1)
+
+    def numerator_zero_at_one(self) -> np.ndarray | None:
+        """A θ of Ω with N0(1, θ) = 0 (a plant zero at z = 1), or None. N0(1, θ) is affine in θ: it vanishes on the
+        box iff it does at a corner or changes sign along an edge, where the zero is found by interpolation."""
+        corners = box_vertices(self.lower, self.upper)
+        values = self.at_one(corners)[1]
+        for k in np.flatnonzero(values == 0):
+            return corners[k]
+        p = self.parameter_count
+        for i, j in ((k, k | 1 << d) for d in range(p) for k in range(2 ** p) if not k >> d & 1):
+            if values[i] * values[j] < 0:
+                return corners[i] + values[i] / (values[i] - values[j]) * (corners[j] - corners[i])
+        return None
+
     def with_integrator(self) -> AffinePlantFamily:
         """The family a bank sees behind the controller's integrator z/(z - 1), the internal model of a constant
         y_m: D0·(z - 1) and z·N0, affine in θ as before and one order higher. Its coefficients are floats (the

@@ -118,11 +118,35 @@ def test_design_results_theorem_2_check_sees_an_offset_at_either_level(without_i
 
 def test_the_shipped_file_is_the_designers_output(tmp_path):
     """config/mass_spring.yaml is what its header's command writes today (the designer is deterministic)."""
+    command = SHIPPED.read_text().splitlines()[0].removeprefix("# Made by: scripts/design_bank.py ").split()
     out = tmp_path / "made.yaml"
-    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "design_bank.py"), str(INPUT.relative_to(ROOT)),
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "design_bank.py"),
+                           *command[:command.index("--out")], "--out", str(out)], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert "behind the controller's integrator z/(z - 1), as the plant has no pole at z = 1 at θ = 20" in done.stderr
+    assert out.read_text().replace(str(out), "config/mass_spring.yaml") == SHIPPED.read_text()
+
+
+def test_the_designers_integrator_choice_is_said_and_kept_in_its_command(tmp_path):
+    """--integrator off on a plant that needs it warns, and the file's command keeps the flag; a plant zero at
+    z = 1 with the integrator is refused, naming where and why (assumption P5)."""
+    out = tmp_path / "off.yaml"
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "design_bank.py"), str(INPUT), "--integrator", "off",
                            "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert done.returncode == 0, done.stderr
-    assert out.read_text().splitlines()[1:] == SHIPPED.read_text().splitlines()[1:]  # line 1 names --out
+    assert "warning: --integrator off, and the plant has no pole at z = 1 at θ = 20: y will settle off" in done.stderr
+    assert " --integrator off " in out.read_text().splitlines()[0]
+    zero = tmp_path / "zero.yaml"  # D0 = z² - 1.5 z + 0.56 (poles 0.7, 0.8), N0 = θ·(z - 1)
+    zero.write_text(INPUT.read_text().replace("denominator: {d0: [1.0, -1.99, 0.99], d1: [0.0025]}",
+                                              "denominator: {d0: [1.0, -1.5, 0.56], d1: [0.0]}")
+                    .replace("numerator: {n0: [0.00125], n1: [0.0]}", "numerator: {n0: [0.0], n1: [1.0, -1.0]}"))
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "design_bank.py"), str(zero), "--out",
+                           str(tmp_path / "z.yaml")], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 1 and "Traceback" not in done.stderr
+    assert "the plant has a zero at z = 1 at θ = 0.5 (N0(1, θ) = 0), which cancels the controller's integrator" in (
+        done.stderr)
+    assert not (tmp_path / "z.yaml").exists()
 
 
 def test_the_designer_refuses_to_write_over_its_input(tmp_path):

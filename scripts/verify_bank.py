@@ -113,6 +113,11 @@ def main(argv=None) -> int:
     return 1 if failures else 0
 
 
+def _integrator_text(config) -> str:
+    """The report's note that every loop is checked behind the controller's integrator (bank.integrator)."""
+    return "; every loop with the controller's integrator z/(z - 1)" if config.integrator else ""
+
+
 def _interval_region(config, args) -> tuple[float, float]:
     """The θ grid [--grid-min, --grid-max] of the Θ_i search (defaults: verification.interval_region); it must
     hold Ω."""
@@ -134,7 +139,7 @@ def _interval_text_report(config, report, args) -> list[str]:
     intervals = stable_intervals(report)
     grid = f"θ grid step {GRID_STEP}" if not config.grid_points else f"grid {report.grid_points[0]} points"
     print(f"Bank check: {config.source} ({config.bank_design}, {config.bank.size} candidates, "
-          f"input delay {args.delay} samples, {grid})")
+          f"input delay {args.delay} samples, {grid}){_integrator_text(config)}")
     print(f"{'':4} {'Θ_i (stable θ)':<28} {'printed Θ_i':<16} {'Ω_i':<16} {'Ω_i⊂Θ_i':<8} {'max|root R_i|':<15} certified")
     for c in report.candidates:
         printed = "-" if config.printed_intervals is None else "[{:g}, {:g}]".format(*config.printed_intervals[c.index])
@@ -174,7 +179,7 @@ def _box_text_report(config, report, args) -> list[str]:
     family = config.family
     grid = " × ".join(str(v) for v in report.grid_points)
     print(f"Bank check: {config.source} ({config.bank_design}, {config.bank.size} candidates, "
-          f"input delay {args.delay} samples, grid {grid} over Ω and over each Ω_i)")
+          f"input delay {args.delay} samples, grid {grid} over Ω and over each Ω_i){_integrator_text(config)}")
     print("Parameters: " + ", ".join(f"θ_{j + 1} = {name} ({unit})"
                                      for j, (name, unit) in enumerate(zip(family.names, family.units))))
     print(f"{'':4} {'Θ_i: of Ω':>9} {'of Ω_i':>7}  {'worst max|root| on Ω_i at θ':<30} {'Ω_i':<34} "

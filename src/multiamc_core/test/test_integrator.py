@@ -156,3 +156,11 @@ def test_the_designer_refuses_to_write_over_its_input(tmp_path):
                            str(tmp_path / "." / "plant.yaml")], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert done.returncode == 2 and "is INPUT itself" in done.stderr and "Traceback" not in done.stderr
     assert mine.read_text() == INPUT.read_text()
+
+
+def test_verify_bank_says_the_loops_are_checked_with_the_integrator():
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "verify_bank.py"), str(SHIPPED)], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.splitlines()[0].endswith("; every loop with the controller's integrator z/(z - 1)")
+    assert done.stdout.rstrip().endswith("PASS")

@@ -153,6 +153,9 @@ def main(argv=None) -> int:
     if args.with_integrator:
         family = family.with_integrator()
     delays = (0, args.delay) if args.delay else (0,)
+    uncertified = _uncertified_delays(sections, delays)
+    for line in uncertified:
+        print(f"design: warning: {line}", file=sys.stderr)
     started = time.perf_counter()
     report = None
     for attempt in range(4):  # C2 can fail where the overlaps are wide: halve them
@@ -161,7 +164,7 @@ def main(argv=None) -> int:
                                      progress=lambda line: print(f"design: {line}", file=sys.stderr))
         except designer.DesignError as exc:
             _cli.fail(f"{args.input}: {exc}", code=1)
-        text, config = _scenario(args, sections, plant, result, ts, rate, overlap, delays)
+        text, config = _scenario(args, sections, plant, result, ts, rate, overlap, delays, uncertified)
         report = _verify(config, args.margin, delays)
         if report[0]:
             break
@@ -206,7 +209,15 @@ def _integrator_choice(args, family) -> bool:
     return chosen
 
 
-def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
+def _uncertified_delays(sections, delays) -> list[str]:
+    """One line for each of the file's cases (INPUT's, else the defaults) whose input delay is not among ``delays``."""
+    cases = _merge(DEFAULTS[SHARED], sections.get(SHARED, {}))["cases"]
+    return [f"the {name} case has an input delay of {tau} sample{'s' if tau != 1 else ''}, which this bank is not "
+            f"certified for (design with --delay {tau}; verify_bank.py --delay {tau} checks it)"
+            for name, tau in ((name, int(case["input_delay"])) for name, case in cases.items()) if tau not in delays]
+
+
+def _scenario(args, sections, plant, result, ts, rate, overlap, delays, uncertified):
     """The complete scenario text (header comments + YAML) and its parsed Config."""
     from multiamc_core import designer
     from multiamc_core.config import ConfigError, parse_config
@@ -262,15 +273,7 @@ def _scenario(args, sections, plant, result, ts, rate, overlap, delays):
         f"# Γ_jj = {rate:g} / (mean square of φ_j over a reference period, geometric mean over the candidates).",
         "# Monte Carlo θ*: Ω's corners (physical ones) and the centres of the overlaps. See docs/bank_design.md.",
     ]
-    uncertified = {name: int(case["input_delay"]) for name, case in shared["cases"].items()
-                   if int(case["input_delay"]) not in delays}
-    for name, tau in uncertified.items():
-        line = (f"the {name} case has an input delay of {tau} sample{'s' if tau != 1 else ''}, which this bank is not "
-                f"certified for (design with --delay {tau}; verify_bank.py --delay {tau} checks it)")
-        header.append(f"# Not certified: {line}.")
-        if not getattr(args, "warned_delay", False):
-            print(f"design: warning: {line}", file=sys.stderr)
-    args.warned_delay = True
+    header += [f"# Not certified: {line}." for line in uncertified]
     text = "\n".join(header) + "\n" + _yaml(merged)
     try:
         config = parse_config(text, str(args.out))

@@ -129,15 +129,20 @@ def test_p2_theta_per_component_and_beta_heat_map(bags_p2, config_p2, tmp_path, 
         assert image.get_clim() == (0.0, 1.0) and ax.get_ylim() == (0.5, 12.5)
 
 
+def _with_field(run, key: str, value):
+    """``run`` with its scenario's ``key`` set to ``value``, or left out (None: a bag from before the field)."""
+    scenario = {k: v for k, v in run.scenario.items() if k != key}
+    if value is not None:
+        scenario[key] = value
+    return dataclasses.replace(run, scenario=scenario)
+
+
 @pytest.mark.parametrize("units, labels", [
     (None, ["θσ,1 = k(1/m1+1/m2)", "θσ,2 = k/(m1 m2)"]),  # a bag from before the units were recorded
     (["", "V"], ["θσ,1 = k(1/m1+1/m2)", "θσ,2 = k/(m1 m2) (V)"])])
 def test_component_units_only_where_the_scenario_has_them(bags_p2, tmp_path, drawn, units, labels):
     run = read_bag(bags_p2["appc"])
-    scenario = {k: v for k, v in run.scenario.items() if k != "parameter_units"}
-    if units is not None:
-        scenario["parameter_units"] = units
-    plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="u")
+    plot_runs([_with_field(run, "parameter_units", units)], tmp_path, stem="u")
     assert [a.get_ylabel() for a in drawn["u_theta.png"].axes] == labels
 
 
@@ -145,10 +150,7 @@ def test_component_units_only_where_the_scenario_has_them(bags_p2, tmp_path, dra
 def test_the_output_axis_carries_the_scenarios_output_unit(bags_p2, tmp_path, drawn, unit, label):
     """A user's plant (affine_tf) gives y's unit or none; a bag from before the field is the two carts' (m)."""
     run = read_bag(bags_p2["appc"])
-    scenario = {k: v for k, v in run.scenario.items() if k != "output_unit"}
-    if unit is not None:
-        scenario["output_unit"] = unit
-    plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="o")
+    plot_runs([_with_field(run, "output_unit", unit)], tmp_path, stem="o")
     assert drawn["o_output.png"].axes[0].get_ylabel() == label
 
 
@@ -158,10 +160,7 @@ def test_a_single_parameter_carries_the_scenarios_unit(bags, tmp_path, drawn, un
     """p = 1 of a user's plant: θσ's axis and θ* in the title in its unit or none; a bag from before the field is
     the two carts' (N/m)."""
     run = read_bag(bags["amc"])
-    scenario = {k: v for k, v in run.scenario.items() if k != "parameter_units"}
-    if units is not None:
-        scenario["parameter_units"] = units
-    plot_runs([dataclasses.replace(run, scenario=scenario)], tmp_path, stem="p")
+    plot_runs([_with_field(run, "parameter_units", units)], tmp_path, stem="p")
     (ax,) = drawn["p_theta.png"].axes
     assert ax.get_ylabel() == label and ax.get_title() == f"Parameter estimate θσ(t), ideal case, {title}"
 

@@ -47,7 +47,7 @@ import numpy as np
 
 from . import exact
 from .design import closed_loop
-from .family import box_vertices
+from .family import box_edges, box_vertices
 from .polynomials import max_root_modulus
 
 TOLERANCE = 1e-4  # bisection stops when the bracket [failed, proven] is this narrow
@@ -86,11 +86,6 @@ class Certificate:
     def certified(self) -> bool:
         """Is the box proven at the requested radius?"""
         return self.margin is not None and self.margin <= self.requested
-
-
-def box_edges(p: int) -> list[tuple[int, int]]:
-    """Pairs of corner indices (of :func:`box_vertices`) that differ in one coordinate: the p·2^(p-1) edges."""
-    return [(k, k | 1 << j) for j in range(p) for k in range(2 ** p) if not k >> j & 1]
 
 
 def edge_crossings(a, b, rho: float) -> np.ndarray:
@@ -258,7 +253,7 @@ def certify(family, r, s, lower, upper, requested: float = 1.0, delays=(0,), tol
     vertices = box_vertices(lower, upper)
     loops = _vertex_loops(family, vertices, r, s, delays)
     vertex_roots = [roots for _, _, roots in loops]
-    if not all(one_sign(p[0] for p in exact_polys) for exact_polys, _, _ in loops):
+    if not one_sign(_leads(loops)):
         roots = np.max(vertex_roots, axis=0)
         k = int(np.argmax(roots))
         return Certificate(None, vertices[k], float(roots[k]), requested, False)
@@ -307,6 +302,11 @@ def _vertex_loops(family, vertices: np.ndarray, r, s, delays) -> list[tuple]:
     return out
 
 
+def _leads(loops) -> list[Fraction]:
+    """The exact vertex loops' leading coefficients, lead(D0(θ_v)): the same for every delay (z^τ pads the end)."""
+    return [p[0] for p in loops[0][0]]
+
+
 def _prove_loops(loops, vertices, rho: float):
     """:func:`_edge_test` over the loops of several delays: (proven, witness of the first that fails)."""
     for loop in loops:
@@ -322,7 +322,7 @@ def prove(family, r, s, lower, upper, rho: float, delays=(0,)) -> tuple[bool, np
     _check_box(lower, upper)
     vertices = box_vertices(lower, upper)
     loops = _vertex_loops(family, vertices, r, s, delays)
-    leads = [p[0] for p in loops[0][0]]  # the same for every delay
+    leads = _leads(loops)
     if not one_sign(leads):
         return False, vertices[int(np.argmin(np.abs(np.array(leads, dtype=float))))]
     return _prove_loops(loops, vertices, rho)

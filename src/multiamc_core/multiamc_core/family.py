@@ -45,6 +45,11 @@ def box_vertices(lower, upper) -> np.ndarray:
     return np.where(bits == 1, upper, lower)
 
 
+def box_edges(p: int) -> list[tuple[int, int]]:
+    """Pairs of corner indices (of :func:`box_vertices`) that differ in one coordinate: the p·2^(p-1) edges."""
+    return [(k, k | 1 << j) for j in range(p) for k in range(2 ** p) if not k >> j & 1]
+
+
 def box_cuts(lower, upper, omega_low, omega_high) -> list[np.ndarray]:
     """Per coordinate, the sorted bounds of Ω and of the boxes [lower_i, upper_i] (N, p) that lie in Ω: the cuts
     that split Ω into the cells of the boxes' arrangement."""
@@ -130,8 +135,7 @@ class AffinePlantFamily:
         values = self.at_one(corners)[1]
         for k in np.flatnonzero(values == 0):
             return corners[k]
-        p = self.parameter_count
-        for i, j in ((k, k | 1 << d) for d in range(p) for k in range(2 ** p) if not k >> d & 1):
+        for i, j in box_edges(self.parameter_count):
             if values[i] * values[j] < 0:
                 return corners[i] + values[i] / (values[i] - values[j]) * (corners[j] - corners[i])
         return None

@@ -11,7 +11,7 @@ from .filters import DirectFormFilter, FilterBank, OneRunFilterBank
 
 class Integrator:
     """u(k) = u(k-1) + v(k): z/(z - 1), the internal model of a constant y_m, after the controller's output v (B,);
-    one IEEE addition a step, so a batch and one run (:meth:`add_float`) give the same bits."""
+    one IEEE addition a step, so a batch and one run (:class:`OneRunMixing`'s float addition) give the same bits."""
 
     def __init__(self, batch: int):
         self._u = np.zeros(batch)
